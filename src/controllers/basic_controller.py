@@ -1,0 +1,93 @@
+"""BasicMAC: the multi-agent controller shared by VDN/QMIX (parameter-shared RNN agents)."""
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import torch
+import torch.nn as nn
+
+from components.action_selectors import REGISTRY as selector_registry
+from components.episode_buffer import EpisodeBatch
+from modules.agents import REGISTRY as agent_registry
+
+
+class BasicMAC:
+    """Builds agent inputs from an EpisodeBatch, holds the GRU hidden state, selects actions.
+
+    Agent inputs per step: ``obs`` (+ previous action one-hot if ``obs_last_action``)
+    (+ agent id one-hot if ``obs_agent_id``) -> ``[B, T, N, input_dim]``. One batched forward
+    covers every env and agent.
+    """
+
+    # Batch fields this controller writes beyond the runner's own (see run.build_scheme).
+    extra_scheme: dict = {}
+
+    def __init__(self, scheme: dict, groups: dict, args: SimpleNamespace):
+        self.n_agents = args.n_agents
+        self.n_actions = args.n_actions
+        self.args = args
+        self.input_shape = self._get_input_shape(scheme)
+        self.agent = self._build_agent()
+        self.action_selector = selector_registry[args.action_selector](
+            args.epsilon_start, args.epsilon_finish, args.epsilon_anneal_time
+        )
+        self.hidden_states: torch.Tensor | None = None
+
+    def _build_agent(self) -> nn.Module:
+        return agent_registry[self.args.agent](
+            self.input_shape, self.n_actions, self.args.rnn_hidden_dim, self.args.agent_init_scale
+        )
+
+    def select_actions(self, ep_batch: EpisodeBatch, t_ep: int, t_env: int, test_mode: bool = False) -> torch.Tensor:
+        """Actions ``[B, N]`` for step ``t_ep`` of every episode in ``ep_batch``."""
+        q = self.forward(ep_batch, t_ep)
+        avail = ep_batch["avail_actions"][:, t_ep]
+        return self.action_selector.select(q, avail, t_env, test_mode)
+
+    def forward(self, ep_batch: EpisodeBatch, t: int | None = None) -> torch.Tensor:
+        """Q-values: ``[B, N, A]`` at step ``t`` (hidden state carried), or ``[B, T, N, A]`` for
+        the whole sequence when ``t`` is None (hidden state from ``init_hidden``)."""
+        inputs = self._build_inputs(ep_batch, t)
+        b, steps = inputs.shape[:2]
+        flat = inputs.transpose(1, 2).reshape(b * self.n_agents, steps, -1)
+        q, self.hidden_states = self.agent(flat, self.hidden_states)
+        q = q.view(b, self.n_agents, steps, -1).transpose(1, 2)
+        return q[:, 0] if t is not None else q
+
+    def init_hidden(self, batch_size: int) -> None:
+        self.hidden_states = self.agent.init_hidden(batch_size * self.n_agents)
+
+    def parameters(self):
+        return self.agent.parameters()
+
+    def load_state(self, other: "BasicMAC") -> None:
+        self.agent.load_state_dict(other.agent.state_dict())
+
+    def to(self, device: torch.device) -> None:
+        self.agent.to(device)
+
+    def _build_inputs(self, batch: EpisodeBatch, t: int | None) -> torch.Tensor:
+        ts = slice(None) if t is None else slice(t, t + 1)
+        obs = batch["obs"][:, ts]
+        b, steps = obs.shape[:2]
+        parts = [obs]
+        if self.args.obs_last_action:
+            onehot = batch["actions_onehot"]
+            if t is None:
+                parts.append(torch.cat([torch.zeros_like(onehot[:, :1]), onehot[:, :-1]], dim=1))
+            elif t == 0:
+                parts.append(torch.zeros_like(onehot[:, :1]))
+            else:
+                parts.append(onehot[:, t - 1 : t])
+        if self.args.obs_agent_id:
+            eye = torch.eye(self.n_agents, device=obs.device)
+            parts.append(eye.expand(b, steps, -1, -1))
+        return torch.cat(parts, dim=-1)
+
+    def _get_input_shape(self, scheme: dict) -> int:
+        shape = scheme["obs"]["vshape"][0]
+        if self.args.obs_last_action:
+            shape += self.n_actions
+        if self.args.obs_agent_id:
+            shape += self.n_agents
+        return shape

@@ -1,0 +1,92 @@
+"""The batched multi-agent env interface every env of the registry implements."""
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import Any
+
+import numpy as np
+
+
+class MultiAgentEnv(ABC):
+    """B independent episodes of one cooperative task, stepped in lock-step, spoken in arrays.
+
+    Shapes (B = ``batch_size``, N = ``n_agents``, A = ``n_actions``):
+      - ``reset(seed)`` starts B fresh episodes; all randomness of the episodes derives from
+        ``seed`` (None draws fresh entropy).
+      - ``step(actions [B, N] int) -> (reward [B] float32, terminated [B] bool, info)``.
+        ``terminated`` is True on the step an episode ends for any reason (a true terminal or
+        the time limit); ``info["truncated"] [B] bool`` marks the subset that ended by the time
+        limit only (not a terminal for bootstrapping); ``info["won"] [B] bool`` where the task
+        has a notion of winning. An episode that has ended stays ended until the next
+        ``reset``: its reward is 0, its actions are ignored and not validated.
+      - ``get_obs() [B, N, obs_shape] float32``, ``get_state() [B, state_shape] float32``,
+        ``get_avail_actions() [B, N, A] uint8`` describe the current (post-step) situation.
+      - ``get_env_info()`` holds ``n_agents, n_actions, obs_shape, state_shape,
+        episode_limit`` (plus env-specific extras such as ``action_names``).
+
+    An action that is unavailable, out of range or of the wrong shape raises ``ValueError``
+    naming the env index, the agent and the action (see ``check_actions``).
+    """
+
+    batch_size: int
+    n_agents: int
+    n_actions: int
+    episode_limit: int
+
+    @abstractmethod
+    def reset(self, seed: int | None = None) -> None:
+        """Start B new episodes."""
+
+    @abstractmethod
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        """Advance every running episode by one step; see the class docstring."""
+
+    @abstractmethod
+    def get_obs(self) -> np.ndarray:
+        """Per-agent observations ``[B, N, obs_shape]``."""
+
+    @abstractmethod
+    def get_state(self) -> np.ndarray:
+        """Global state ``[B, state_shape]``."""
+
+    @abstractmethod
+    def get_avail_actions(self) -> np.ndarray:
+        """Availability masks ``[B, N, n_actions]`` (1 = available)."""
+
+    @abstractmethod
+    def get_env_info(self) -> dict[str, Any]:
+        """Sizes the learner needs: n_agents, n_actions, obs_shape, state_shape, episode_limit."""
+
+    def close(self) -> None:
+        """Release resources (windows, subprocesses)."""
+
+    def check_actions(self, actions: np.ndarray, active: np.ndarray) -> np.ndarray:
+        """Validate ``actions [B, N]`` against shape, range and availability for active envs.
+
+        Returns the actions as an int64 array. Raises ValueError naming env, agent, action.
+        """
+        actions = np.asarray(actions)
+        expected = (self.batch_size, self.n_agents)
+        if actions.shape != expected:
+            raise ValueError(f"actions must have shape {expected} (envs, agents), got {actions.shape}")
+        if not np.issubdtype(actions.dtype, np.integer):
+            if not np.issubdtype(actions.dtype, np.floating) or not np.all(actions == np.round(actions)):
+                raise ValueError(f"actions must be integers, got dtype {actions.dtype}")
+        actions = actions.astype(np.int64)
+        out_of_range = active[:, None] & ((actions < 0) | (actions >= self.n_actions))
+        if out_of_range.any():
+            env, agent = np.argwhere(out_of_range)[0]
+            raise ValueError(
+                f"env {env}, agent {agent}: action {actions[env, agent]} is out of range "
+                f"[0, {self.n_actions})"
+            )
+        avail = self.get_avail_actions()
+        taken = np.take_along_axis(avail, actions.clip(0, self.n_actions - 1)[..., None], axis=-1)[..., 0]
+        unavailable = active[:, None] & (taken == 0)
+        if unavailable.any():
+            env, agent = np.argwhere(unavailable)[0]
+            raise ValueError(
+                f"env {env}, agent {agent}: action {actions[env, agent]} is not available "
+                f"(available: {np.flatnonzero(avail[env, agent]).tolist()})"
+            )
+        return actions

@@ -1,0 +1,37 @@
+"""RNNAgent: Linear -> ReLU -> GRU -> Linear, shared by all agents."""
+from __future__ import annotations
+
+import torch
+import torch.nn as nn
+
+from modules.init import init_gru_, orthogonal_linear_
+
+
+class RNNAgent(nn.Module):
+    """Per-agent Q-network over action values.
+
+    ``forward(inputs [B*N, T, input_dim], hidden [1, B*N, H]) -> (q [B*N, T, n_actions], hidden)``.
+    A whole padded episode runs through one fused ``nn.GRU`` call; rollouts call it with T = 1.
+    """
+
+    def __init__(self, input_shape: int, n_actions: int, hidden_dim: int, init_scale: float = 1.0):
+        super().__init__()
+        self.hidden_dim = hidden_dim
+        self.fc1 = nn.Linear(input_shape, hidden_dim)
+        self.rnn = nn.GRU(hidden_dim, hidden_dim, batch_first=True)
+        self.fc2 = nn.Linear(hidden_dim, n_actions)
+        orthogonal_linear_(self.fc1, init_scale)
+        orthogonal_linear_(self.fc2, init_scale)
+        init_gru_(self.rnn)
+
+    def init_hidden(self, batch_size: int) -> torch.Tensor:
+        return self.fc1.weight.new_zeros(1, batch_size, self.hidden_dim)
+
+    def encode(self, inputs: torch.Tensor, hidden: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """GRU features ``h [B*N, T, H]`` and the last hidden state ``[1, B*N, H]``."""
+        x = torch.relu(self.fc1(inputs))
+        return self.rnn(x, hidden)
+
+    def forward(self, inputs: torch.Tensor, hidden: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        h, hidden = self.encode(inputs, hidden)
+        return self.fc2(h), hidden

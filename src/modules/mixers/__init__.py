@@ -1,0 +1,5 @@
+"""Mixer registry: config ``mixer`` -> class ``(n_agents, state_dim, args)``."""
+from modules.mixers.qmix import QMixer
+from modules.mixers.vdn import VDNMixer
+
+REGISTRY = {"qmix": QMixer, "vdn": VDNMixer}

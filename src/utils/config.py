@@ -1,0 +1,154 @@
+"""Config loading, merging, `with` overrides and validation against config/default.yaml.
+
+config/default.yaml is the schema: its keys are the valid keys and the type of each default is
+the type a value must have. Errors are raised as ConfigError with a message that names the key
+(and the closest valid key) or the file (and the files that exist).
+"""
+from __future__ import annotations
+
+import copy
+import difflib
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+CONFIG_DIR = Path(__file__).resolve().parents[2] / "config"
+
+# Keys whose value is a dict validated by its consumer (the env factory), not by this schema.
+OPEN_DICTS = {"env_args"}
+
+
+class ConfigError(ValueError):
+    """A config that cannot be run: unknown key, wrong type, missing file, bad override."""
+
+
+def load_yaml(path: Path) -> dict[str, Any]:
+    """Read one YAML config file; a missing file names the path and lists what exists."""
+    if not path.is_file():
+        existing = sorted(p.stem for p in path.parent.glob("*.yaml")) if path.parent.is_dir() else []
+        raise ConfigError(
+            f"config file not found: {path}\n  available in {path.parent}: {', '.join(existing) or '(none)'}"
+        )
+    try:
+        with open(path) as f:
+            data = yaml.safe_load(f)
+    except yaml.YAMLError as err:
+        raise ConfigError(f"cannot parse {path}: {err}") from err
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path} must hold a mapping of keys to values, got {type(data).__name__}")
+    return data
+
+
+def recursive_update(base: dict[str, Any], update: dict[str, Any]) -> dict[str, Any]:
+    """Return a copy of ``base`` with ``update`` merged in (nested dicts merged key by key)."""
+    merged = copy.deepcopy(base)
+    for key, value in update.items():
+        if isinstance(value, dict) and isinstance(merged.get(key), dict):
+            merged[key] = recursive_update(merged[key], value)
+        else:
+            merged[key] = copy.deepcopy(value)
+    return merged
+
+
+def parse_overrides(items: list[str]) -> dict[str, Any]:
+    """Turn ``["lr=0.1", "env_args.map_name=3m"]`` into a nested dict; values are read as YAML."""
+    result: dict[str, Any] = {}
+    for item in items:
+        if "=" not in item:
+            raise ConfigError(f"override '{item}' is not of the form key=value")
+        dotted, raw = item.split("=", 1)
+        if not dotted:
+            raise ConfigError(f"override '{item}' has an empty key")
+        try:
+            value = yaml.safe_load(raw) if raw != "" else ""
+        except yaml.YAMLError as err:
+            raise ConfigError(f"override '{item}': cannot parse value '{raw}': {err}") from err
+        node = result
+        *parents, leaf = dotted.split(".")
+        for part in parents:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"override '{item}' conflicts with another override of '{part}'")
+        node[leaf] = value
+    return result
+
+
+def _coerce(key: str, value: Any, default: Any) -> Any:
+    """Check ``value`` against the type of ``default``; return it converted where lossless."""
+    if value is None:
+        raise ConfigError(f"config key '{key}' must not be null (expected {type(default).__name__})")
+    expected = type(default)
+    if expected is bool:
+        if isinstance(value, bool):
+            return value
+    elif expected is int:
+        if isinstance(value, str):
+            value = _number(value)
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+    elif expected is float:
+        if isinstance(value, str):
+            value = _number(value)
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return float(value)
+    elif isinstance(value, expected):
+        return value
+    raise ConfigError(
+        f"config key '{key}' expects {expected.__name__}, got {type(value).__name__} {value!r}"
+    )
+
+
+def _number(text: str) -> Any:
+    """YAML 1.1 reads ``1e-3`` as a string; accept such numbers for numeric keys."""
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def validate(config: dict[str, Any], schema: dict[str, Any]) -> dict[str, Any]:
+    """Return ``config`` with values type-checked against ``schema`` (the defaults).
+
+    Raises ConfigError naming the first unknown key with its closest valid key, or the first
+    key whose value has the wrong type.
+    """
+    unknown = [k for k in config if k not in schema]
+    if unknown:
+        key = unknown[0]
+        close = difflib.get_close_matches(key, list(schema), n=1, cutoff=0.5)
+        hint = f"; did you mean '{close[0]}'?" if close else ""
+        raise ConfigError(f"unknown config key '{key}'{hint}")
+    checked = {}
+    for key, value in config.items():
+        default = schema[key]
+        if key in OPEN_DICTS:
+            if not isinstance(value, dict):
+                raise ConfigError(f"config key '{key}' expects a mapping, got {type(value).__name__}")
+            checked[key] = value
+        else:
+            checked[key] = _coerce(key, value, default)
+    return checked
+
+
+def build_config(alg: str, env: str, overrides: list[str], config_dir: Path = CONFIG_DIR) -> dict[str, Any]:
+    """Merge default.yaml, envs/ENV.yaml, algs/ALG.yaml and the `with` overrides; validate."""
+    schema = load_yaml(config_dir / "default.yaml")
+    env_config = load_yaml(config_dir / "envs" / f"{env}.yaml")
+    alg_config = load_yaml(config_dir / "algs" / f"{alg}.yaml")
+    config = schema
+    for layer, source in ((env_config, f"envs/{env}.yaml"), (alg_config, f"algs/{alg}.yaml")):
+        try:
+            validate(layer, schema)
+        except ConfigError as err:
+            raise ConfigError(f"{source}: {err}") from None
+        config = recursive_update(config, layer)
+    config = recursive_update(config, parse_overrides(overrides))
+    config = validate(config, schema)
+    if not config["name"]:
+        config["name"] = alg
+    return config

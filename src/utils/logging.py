@@ -1,0 +1,62 @@
+"""One Logger fanning every stat out to the console, TensorBoard and sacred's metrics."""
+from __future__ import annotations
+
+import logging
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def get_console_logger() -> logging.Logger:
+    """The project's console logger (one handler, time-stamped lines)."""
+    logger = logging.getLogger("diomix")
+    if not logger.handlers:
+        handler = logging.StreamHandler()
+        handler.setFormatter(logging.Formatter("[%(levelname)s %(asctime)s] %(message)s", "%H:%M:%S"))
+        logger.addHandler(handler)
+        logger.setLevel(logging.INFO)
+        logger.propagate = False
+    return logger
+
+
+class Logger:
+    """``log_stat(key, value, t)`` records a scalar at env step ``t`` in every sink.
+
+    Sinks: TensorBoard (``setup_tb``), sacred's metrics.json (``setup_sacred``), and the
+    console summary ``print_recent_stats`` (mean of the values logged since the last summary).
+    """
+
+    def __init__(self, console: logging.Logger):
+        self.console = console
+        self.tb_writer = None
+        self.sacred_run = None
+        self.recent: dict[str, list[tuple[int, float]]] = defaultdict(list)
+
+    def setup_tb(self, directory: Path, purge_step: int | None = None) -> None:
+        from torch.utils.tensorboard import SummaryWriter
+
+        self.tb_writer = SummaryWriter(log_dir=str(directory), purge_step=purge_step)
+
+    def setup_sacred(self, sacred_run: Any) -> None:
+        self.sacred_run = sacred_run
+
+    def log_stat(self, key: str, value: float, t: int) -> None:
+        value = float(value)
+        self.recent[key].append((t, value))
+        if self.tb_writer is not None:
+            self.tb_writer.add_scalar(key, value, t)
+        if self.sacred_run is not None:
+            self.sacred_run.log_scalar(key, value, t)
+
+    def print_recent_stats(self, header: str) -> None:
+        """One console block: ``header`` then every stat's recent mean, four per line."""
+        items = [f"{key:>22}: {np.mean([v for _, v in values]):10.4f}" for key, values in sorted(self.recent.items())]
+        lines = [header] + ["\t".join(items[i : i + 4]) for i in range(0, len(items), 4)]
+        self.console.info("\n".join(lines))
+        self.recent.clear()
+
+    def close(self) -> None:
+        if self.tb_writer is not None:
+            self.tb_writer.close()

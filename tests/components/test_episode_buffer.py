@@ -1,0 +1,81 @@
+import numpy as np
+import pytest
+import torch
+
+from components.episode_buffer import EpisodeBatch, ReplayBuffer
+from components.transforms import OneHot
+
+SCHEME = {
+    "obs": {"vshape": (2,), "group": "agents"},
+    "actions": {"vshape": (1,), "group": "agents", "dtype": torch.long},
+    "reward": {"vshape": (1,)},
+}
+GROUPS = {"agents": 3}
+PRE = {"actions": ("actions_onehot", [OneHot(out_dim=4)])}
+
+
+def make_batch(n: int, length: int, fill: float, filled_steps: int) -> EpisodeBatch:
+    batch = EpisodeBatch(SCHEME, GROUPS, n, length, preprocess=PRE)
+    for t in range(filled_steps):
+        batch.update({"obs": np.full((n, 3, 2), fill + t), "actions": np.full((n, 3), t % 4),
+                      "reward": np.full(n, fill), "filled": np.ones(n)}, ts=t)
+    return batch
+
+
+def test_shapes_dtypes_and_onehot():
+    batch = make_batch(2, 5, 1.0, 3)
+    assert batch["obs"].shape == (2, 5, 3, 2) and batch["obs"].dtype == torch.float32
+    assert batch["actions"].shape == (2, 5, 3, 1) and batch["actions"].dtype == torch.long
+    assert batch["actions_onehot"].shape == (2, 5, 3, 4)
+    assert batch["actions_onehot"][0, 2, 1].tolist() == [0, 0, 1, 0]
+    assert batch["filled"][:, :, 0].tolist() == [[1, 1, 1, 0, 0]] * 2
+    assert batch.max_t_filled() == 4
+
+
+def test_update_subset_of_envs():
+    batch = EpisodeBatch(SCHEME, GROUPS, 3, 4, preprocess=PRE)
+    batch.update({"reward": np.array([7.0])}, bs=slice(1, 2), ts=0)
+    assert batch["reward"][:, 0, 0].tolist() == [0, 7, 0]
+    with pytest.raises(KeyError, match="'nope' is not in the batch scheme"):
+        batch.update({"nope": 1}, ts=0)
+
+
+def test_ring_buffer_insert_overwrites_oldest_and_pads():
+    buffer = ReplayBuffer(SCHEME, GROUPS, buffer_size=5, max_seq_length=6, preprocess=PRE, seed=0)
+    buffer.insert_episode_batch(make_batch(3, 4, 1.0, 3))
+    assert buffer.episodes_in_buffer == 3 and buffer.buffer_index == 3
+    buffer.insert_episode_batch(make_batch(3, 6, 2.0, 5))
+    assert buffer.episodes_in_buffer == 5 and buffer.buffer_index == 1
+    # slot 0 was overwritten by the second batch, slots 1-2 hold the first one (padded with zeros)
+    assert buffer["reward"][:, 0, 0].tolist() == [2, 1, 1, 2, 2]
+    assert buffer["filled"][1, :, 0].tolist() == [1, 1, 1, 0, 0, 0]
+    assert buffer["filled"][0, :, 0].tolist() == [1, 1, 1, 1, 1, 0]
+
+
+def filled_buffer(seed: int) -> ReplayBuffer:
+    buffer = ReplayBuffer(SCHEME, GROUPS, buffer_size=10, max_seq_length=3, preprocess=PRE, seed=seed)
+    for i in range(10):
+        buffer.insert_episode_batch(make_batch(1, 3, float(i), 1))
+    return buffer
+
+
+def test_sample_distinct_uniform_and_seeded():
+    buffer = filled_buffer(seed=1)
+    assert not buffer.can_sample(11) and buffer.can_sample(10)
+    assert sorted(buffer.sample(10)["reward"][:, 0, 0].tolist()) == list(range(10))
+    counts = np.zeros(10)
+    for _ in range(2000):
+        counts[buffer.sample(2)["reward"][:, 0, 0].long().numpy()] += 1
+    assert np.allclose(counts / counts.sum(), 0.1, atol=0.02)
+    first, second = filled_buffer(seed=3), filled_buffer(seed=3)
+    assert all(torch.equal(first.sample(4)["reward"], second.sample(4)["reward"]) for _ in range(5))
+
+
+def test_sample_too_many_raises_and_truncate():
+    buffer = ReplayBuffer(SCHEME, GROUPS, buffer_size=4, max_seq_length=6, preprocess=PRE, seed=0)
+    buffer.insert_episode_batch(make_batch(2, 6, 1.0, 2))
+    with pytest.raises(ValueError, match="cannot sample 3 episodes from 2"):
+        buffer.sample(3)
+    short = buffer.sample(2)
+    short = short.truncate(short.max_t_filled())
+    assert short["obs"].shape == (2, 3, 3, 2)

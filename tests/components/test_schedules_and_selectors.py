@@ -1,0 +1,30 @@
+import torch
+
+from components.action_selectors import EpsilonGreedyActionSelector
+from components.epsilon_schedules import DecayThenFlatSchedule
+
+
+def test_decay_then_flat_values():
+    schedule = DecayThenFlatSchedule(1.0, 0.05, 100)
+    assert schedule.eval(0) == 1.0
+    assert abs(schedule.eval(50) - 0.525) < 1e-12
+    assert schedule.eval(100) == 0.05 and schedule.eval(10_000) == 0.05
+
+
+def test_greedy_respects_availability_and_test_mode():
+    selector = EpsilonGreedyActionSelector(1.0, 0.0, 10)
+    q = torch.tensor([[[1.0, 5.0, 3.0], [9.0, 0.0, 1.0]]])
+    avail = torch.tensor([[[1, 0, 1], [0, 1, 1]]], dtype=torch.uint8)
+    assert selector.select(q, avail, t_env=0, test_mode=True).tolist() == [[2, 2]]
+    assert selector.select(q, avail, t_env=10).tolist() == [[2, 2]]  # epsilon 0 after anneal
+
+
+def test_random_actions_only_available_and_uniform():
+    torch.manual_seed(0)
+    selector = EpsilonGreedyActionSelector(1.0, 1.0, 1)
+    q = torch.zeros(2000, 1, 4)
+    avail = torch.tensor([1, 0, 1, 1], dtype=torch.uint8).expand(2000, 1, 4)
+    actions = selector.select(q, avail, t_env=0).flatten()
+    counts = torch.bincount(actions, minlength=4).float() / 2000
+    assert counts[1] == 0
+    assert torch.allclose(counts[[0, 2, 3]], torch.full((3,), 1 / 3), atol=0.05)
