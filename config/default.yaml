@@ -6,7 +6,7 @@ name: ""                       # run name; "" uses the alg config's name
 seed: 0                        # seeds python random, numpy, torch and the envs
 t_max: 2050000                 # env transitions to train for
 use_cuda: false                # train on the GPU when one is available
-torch_threads: 2               # torch.set_num_threads for this process
+torch_threads: 1               # torch.set_num_threads: 1 is fastest for these small nets on a shared 2-core machine (docs/performance.md)
 local_results_path: "results"
 use_tensorboard: true
 
@@ -50,8 +50,9 @@ mixer_init_scale: 0.001        # orthogonal gain of the hypernetwork layers
 double_q: true
 gamma: 0.99
 lr: 0.001
-optimizer: adamw               # adam | adamw
+optimizer: adamw               # adam | adamw | rmsprop
 optim_eps: 0.00001
+optim_alpha: 0.99              # RMSprop smoothing constant (PyMARL's optim_alpha)
 weight_decay: 0.000001
 grad_norm_clip: 10.0
 target_update_interval: 200    # gradient updates between hard target syncs
@@ -62,3 +63,28 @@ save_model_interval: 500000    # env transitions between checkpoints
 checkpoint_path: ""            # a results/models/<token> directory to load
 load_step: 0                   # 0 = the newest checkpoint in checkpoint_path
 evaluate: false                # load checkpoint_path, run test_nepisode greedy episodes, exit
+
+# --- DIOMIX --- (options: src/controllers/option_controller.py, losses: src/learners/option_q_learner.py, docs/diomix.md)
+n_options: 4                   # options per agent (paper: "agent option dim")
+option_epsilon_start: -1.0     # epsilon-greedy over options; a negative value means "same as epsilon_start"
+option_epsilon_finish: -1.0    # negative: same as epsilon_finish
+option_epsilon_anneal_time: -1 # negative: same as epsilon_anneal_time
+option_mixer: ""               # Psi, the mixer of the option values: "" = `mixer`, with vdn -> vdn_state (VDN + V(s))
+option_value_loss: advantage   # advantage: Psi mixes A^i = Q_Omega^i - max Q_Omega^i (eq. 3) | q: Psi mixes Q_Omega^i (fig. 7 ablation)
+kappa: 0.1                     # softmax temperature of the option distributions in L_lambda (eq. 4)
+beta_omega: 1.0                # weight of L_Omega in the total loss (eq. 7)
+beta_lambda: 0.1               # weight of the KL regulariser L_lambda (eq. 7); 0 = no regulariser (fig. 6 ablation)
+option_trace_episodes: 0       # test episodes per test phase dumped to results/option_traces/<token>/<t_env>.csv; 0 = off
+
+# --- LDSA --- (agent: src/modules/agents/ldsa_agent.py, losses: src/learners/ldsa_learner.py, docs/ldsa.md)
+n_subtasks: 4                  # K, subtasks per agent (JAX port agent_num_subtasks; paper's "agent option dim")
+subtask_dim: 256               # d, size of the subtask representations phi_k and trajectory embeddings e_i
+lambda_phi: 0.001              # weight of the subtask-diversity term D, subtracted from the loss (maximised)
+lambda_h: 0.001                # weight of the selection-stability cross-entropy H between consecutive steps
+
+# --- run lifecycle (docs/lifecycle.md) ---
+resume: ""                     # a results/models/<token>[/<t_env>] directory: continue that run exactly
+keep_checkpoints: 3            # newest checkpoints kept per run (0 keeps all)
+save_buffer: true              # checkpoints hold the replay buffer (exact resume); false: networks + counters only
+skip_nonfinite_updates: false  # on a NaN/inf loss skip the update instead of stopping the run
+q_divergence_bound: 100000.0   # warn when max |Q_tot| of a batch exceeds this

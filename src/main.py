@@ -6,6 +6,7 @@ then runs it as a sacred experiment observed at results/sacred/<env>/<alg>/<id>/
 """
 from __future__ import annotations
 
+import json
 import random
 import sys
 from pathlib import Path
@@ -14,7 +15,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from utils.config import ConfigError, build_config
+from utils.checkpoint import CheckpointError, find_checkpoint
+from utils.config import ConfigError, build_config, merge_resume_config
 
 
 def parse_argv(argv: list[str]) -> tuple[str, str, list[str]]:
@@ -53,13 +55,56 @@ def check_components(config: dict[str, Any]) -> None:
     from runners import REGISTRY as runners
 
     for key, registry in (("env", envs), ("runner", runners), ("mac", macs), ("agent", agents),
-                          ("action_selector", selectors), ("learner", learners), ("mixer", mixers)):
+                          ("action_selector", selectors), ("learner", learners), ("mixer", mixers),
+                          ("option_mixer", mixers)):
+        if key == "option_mixer" and not config[key]:
+            continue
         if config[key] not in registry:
             raise ConfigError(f"config key '{key}': unknown value '{config[key]}' (valid: {', '.join(sorted(registry))})")
     try:
-        envs[config["env"]](batch_size=1, **config["env_args"]).close()
+        env = envs[config["env"]](batch_size=1, **config["env_args"])
     except (TypeError, ValueError, KeyError) as err:
         raise ConfigError(f"env '{config['env']}' rejects env_args {config['env_args']}: {err}") from err
+    env_info = env.get_env_info()
+    env.close()
+    check_buffer_fits(config, env_info, macs[config["mac"]].extra_scheme)
+
+
+def check_buffer_fits(config: dict[str, Any], env_info: dict[str, Any], extra_scheme: dict) -> None:
+    """Refuse a replay buffer larger than the memory available now, before allocating it
+    (torch allocates lazily, so an oversized buffer would otherwise die later, OOM-killed)."""
+    from components.episode_buffer import storage_bytes
+    from run import build_scheme
+    from utils.memory import available_memory_bytes
+
+    scheme, groups, preprocess = build_scheme(env_info, extra_scheme)
+    needed = storage_bytes(scheme, groups, preprocess, config["buffer_size"], env_info["episode_limit"] + 1)
+    available = available_memory_bytes()
+    if available is not None and needed > available:
+        per_episode = needed / config["buffer_size"]
+        raise ConfigError(
+            f"config key 'buffer_size': {config['buffer_size']} episodes need {needed / 2**30:.1f} GiB "
+            f"({per_episode / 2**20:.1f} MiB each) but only {available / 2**30:.1f} GiB are available; "
+            f"use buffer_size <= {int(available // per_episode)}"
+        )
+
+
+def check_checkpoints(config: dict[str, Any]) -> dict[str, Any]:
+    """Resolve ``resume`` / ``checkpoint_path`` before anything runs; returns the config to run
+    (for ``resume``, the checkpoint's own config with the allowed changes)."""
+    if config["checkpoint_path"]:
+        find_checkpoint(config["checkpoint_path"], config["load_step"])
+    if not config["resume"]:
+        return config
+    path = find_checkpoint(config["resume"])
+    saved_path = path / "config.json"
+    if not (path / "state.pt").is_file() or not saved_path.is_file():
+        raise CheckpointError(f"{path} is not a full-state checkpoint (state.pt and config.json are needed to resume)")
+    try:
+        saved = json.loads(saved_path.read_text())
+    except (OSError, json.JSONDecodeError) as err:
+        raise CheckpointError(f"cannot read {saved_path}: {err}") from err
+    return merge_resume_config(config, saved, int(path.name))
 
 
 def seed_everything(seed: int) -> None:
@@ -73,7 +118,8 @@ def main(argv: list[str]) -> int:
         alg, env, overrides = parse_argv(argv)
         config = build_config(alg, env, overrides)
         check_components(config)
-    except ConfigError as err:
+        config = check_checkpoints(config)
+    except (ConfigError, CheckpointError) as err:
         print(f"config error: {err}", file=sys.stderr)
         return 2
 

@@ -1,22 +1,30 @@
-"""Build one training run from the config and drive it: collect, train, test, log, save."""
+"""Build one training run from the config and drive it: collect, train, test, log, save, resume."""
 from __future__ import annotations
 
+import json
+import random
 import time
+from dataclasses import asdict, dataclass
 from datetime import datetime
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
 
+import numpy as np
 import torch
 
 from components.episode_buffer import ReplayBuffer
 from components.transforms import OneHot
 from controllers import REGISTRY as mac_registry
 from learners import REGISTRY as learner_registry
+from learners.utils import NonFiniteLossError
 from runners import REGISTRY as runner_registry
-from utils.checkpoint import CheckpointError
+from utils.checkpoint import CheckpointError, find_checkpoint, load_state_dicts, save_state_dicts, write_checkpoint_dir
 from utils.logging import Logger, get_console_logger
+from utils.option_analytics import action_names, batch_option_stats, write_action_names, write_trace
 from utils.timing import format_seconds, time_left
+
+ENV_SIZES = ("n_agents", "n_actions", "obs_shape", "state_shape", "episode_limit")
 
 
 def env_label(config: dict[str, Any]) -> str:
@@ -41,36 +49,41 @@ def build_scheme(env_info: dict[str, Any], extra: dict[str, dict]) -> tuple[dict
     return scheme, groups, preprocess
 
 
-def checkpoint_dir(path: str, load_step: int) -> Path:
-    """The ``<t_env>`` sub-directory of ``path`` to load: the newest for ``load_step`` 0,
-    else the one closest to ``load_step``."""
-    root = Path(path)
-    if not root.is_dir():
-        raise CheckpointError(f"checkpoint_path does not exist or is not a directory: {root}")
-    steps = sorted(int(p.name) for p in root.iterdir() if p.is_dir() and p.name.isdigit())
-    if not steps:
-        raise CheckpointError(f"checkpoint_path {root} holds no <t_env> checkpoint directories")
-    step = max(steps) if load_step == 0 else min(steps, key=lambda s: abs(s - load_step))
-    return root / str(step)
+@dataclass
+class LoopState:
+    """The training loop's own counters (env steps), restored on resume."""
+
+    last_test: int
+    last_log: int
+    last_save: int
+    steps_to_train: int
 
 
-def run(sacred_run, config: dict[str, Any]) -> dict[str, float]:
-    """Train (or, with ``evaluate``, only test) as configured; returns the last test stats."""
-    console = get_console_logger()
-    torch.set_num_threads(config["torch_threads"])
-    device = torch.device("cuda" if config["use_cuda"] and torch.cuda.is_available() else "cpu")
-    token = f"{config['name']}_{env_label(config)}_seed{config['seed']}_{datetime.now():%Y-%m-%d_%H-%M-%S}"
-    results = Path(config["local_results_path"])
+@dataclass
+class Run:
+    """Everything one run is made of; a checkpoint saves and restores all of it."""
 
-    logger = Logger(console)
-    logger.setup_sacred(sacred_run)
-    if config["use_tensorboard"]:
-        logger.setup_tb(results / "tb_logs" / token)
+    args: SimpleNamespace
+    token: str
+    runner: Any
+    buffer: ReplayBuffer
+    learner: Any
+    logger: Logger
+    loop: LoopState
+    device: torch.device
 
+    @property
+    def models_dir(self) -> Path:
+        return Path(self.args.local_results_path) / "models" / self.token
+
+
+def build_run(config: dict[str, Any], logger: Logger, token: str) -> Run:
+    """Build env (inside the runner), scheme, buffer, controller and learner from the config."""
     args = SimpleNamespace(**config)
     runner = runner_registry[args.runner](args, logger)
     env_info = runner.get_env_info()
-    args = SimpleNamespace(**config, **{k: env_info[k] for k in ("n_agents", "n_actions", "obs_shape", "state_shape", "episode_limit")})
+    args = SimpleNamespace(**config, **{k: env_info[k] for k in ENV_SIZES})
+    device = torch.device("cuda" if args.use_cuda and torch.cuda.is_available() else "cpu")
     mac_cls = mac_registry[args.mac]
     scheme, groups, preprocess = build_scheme(env_info, mac_cls.extra_scheme)
     mac = mac_cls(scheme, groups, args)
@@ -79,91 +92,174 @@ def run(sacred_run, config: dict[str, Any]) -> dict[str, float]:
     runner.setup(buffer.scheme, groups, preprocess, mac, device)
     learner = learner_registry[args.learner](mac, buffer.scheme, logger, args)
     learner.to(device)
-    console.info(f"run {token}: {env_label(config)} with {args.name}; env info {env_info}")
+    loop = LoopState(-args.test_interval - 1, -args.log_interval - 1, 0, 0)
+    return Run(args, token, runner, buffer, learner, logger, loop, device)
 
-    if args.checkpoint_path:
-        path = checkpoint_dir(args.checkpoint_path, args.load_step)
-        learner.load_models(path)
-        runner.t_env = int(path.name)
-        console.info(f"loaded checkpoint {path}")
+
+def load_networks(state: Run, checkpoint_path: str, load_step: int) -> Path:
+    """Load a checkpoint's networks (not its run state) and set t_env to its step."""
+    path = find_checkpoint(checkpoint_path, load_step)
+    state.learner.load_models(path)
+    state.runner.t_env = int(path.name)
+    state.loop.last_save = state.runner.t_env
+    state.logger.console.info(f"loaded checkpoint {path}")
+    return path
+
+
+def run(sacred_run, config: dict[str, Any]) -> dict[str, float]:
+    """Train (or, with ``evaluate``, only test) as configured; returns the last test stats
+    (and, after training, ``env_steps_per_s``, ``collect_seconds``, ``train_seconds``)."""
+    console = get_console_logger()
+    torch.set_num_threads(config["torch_threads"])
+    resume_path = find_checkpoint(config["resume"]) if config["resume"] else None
+    if resume_path is not None:
+        token = resume_path.parent.name
+    else:
+        token = f"{config['name']}_{env_label(config)}_seed{config['seed']}_{datetime.now():%Y-%m-%d_%H-%M-%S}"
+    logger = Logger(console)
+    logger.setup_sacred(sacred_run)
+    state = build_run(config, logger, token)
+    runner = state.runner
+    console.info(f"run {token}: {env_label(config)} with {config['name']}; env info {runner.get_env_info()}")
+
+    if resume_path is not None:
+        load_run_checkpoint(state, resume_path)
+        sacred_run.info["resumed_from"] = str(resume_path)
+        console.info(f"resumed {resume_path} at t_env {runner.t_env}")
+    elif config["checkpoint_path"]:
+        load_networks(state, config["checkpoint_path"], config["load_step"])
+    if config["use_tensorboard"]:
+        logger.setup_tb(Path(config["local_results_path"]) / "tb_logs" / token, purge_step=runner.t_env or None)
     try:
-        if args.evaluate:
-            return evaluate(runner, logger, console)
-        return train(args, runner, buffer, learner, logger, console, results / "models" / token, device)
+        if config["evaluate"]:
+            return evaluate(runner, logger)
+        return train(state)
     finally:
         runner.close_env()
         logger.close()
 
 
-def evaluate(runner, logger: Logger, console) -> dict[str, float]:
+def evaluate(runner, logger: Logger) -> dict[str, float]:
     """Run ``test_nepisode`` greedy episodes once, log and print their stats."""
-    runner.run(test_mode=True)
-    stats = {key: values[-1][1] for key, values in logger.recent.items()}
+    stats = run_test(runner, logger)
     logger.print_recent_stats(f"evaluation at t_env {runner.t_env}")
     return stats
 
 
-def train(args, runner, buffer, learner, logger: Logger, console, models_dir: Path, device) -> dict[str, float]:
+def train(state: Run) -> dict[str, float]:
     """The training loop: collect ``batch_size_run`` episodes, then ``updates_per_train``
-    gradient updates per ``train_every`` env transitions collected; test, log, save."""
+    gradient updates per ``train_every`` env transitions collected; test, log, then save (last,
+    so that a checkpoint holds the state at the end of an iteration)."""
+    args, runner, buffer, learner, logger, loop = (state.args, state.runner, state.buffer, state.learner,
+                                                   state.logger, state.loop)
+    console = logger.console
     start = time.time()
     t_start = runner.t_env
-    last_test = last_log = -args.test_interval - 1
-    last_save = runner.t_env
-    steps_to_train = 0
     collect_s = train_s = 0.0
-    last_test_stats: dict[str, float] = {}
-    console.info(f"training for {args.t_max} env steps")
+    console.info(f"training from t_env {runner.t_env} to {args.t_max}")
     while runner.t_env < args.t_max:
         tick = time.time()
         t_before = runner.t_env
-        batch = runner.run(test_mode=False)
-        buffer.insert_episode_batch(batch)
-        steps_to_train += runner.t_env - t_before
+        buffer.insert_episode_batch(runner.run(test_mode=False))
+        loop.steps_to_train += runner.t_env - t_before
         tock = time.time()
         collect_s += tock - tick
-        while steps_to_train >= args.train_every:
-            steps_to_train -= args.train_every
+        while loop.steps_to_train >= args.train_every:
+            loop.steps_to_train -= args.train_every
             if not buffer.can_sample(args.batch_size):
                 continue
             for _ in range(args.updates_per_train):
                 sample = buffer.sample(args.batch_size)
-                sample = sample.truncate(sample.max_t_filled()).to(device)
-                learner.train(sample, runner.t_env, runner.episode)
+                sample = sample.truncate(sample.max_t_filled()).to(state.device)
+                try:
+                    learner.train(sample, runner.t_env, runner.episode)
+                except NonFiniteLossError as err:
+                    raise NonFiniteLossError(err.term, err.t_env, last_checkpoint_note(state)) from None
         train_s += time.time() - tock
 
-        if runner.t_env - last_test >= args.test_interval:
-            last_test = runner.t_env
-            last_test_stats = run_test(runner, logger)
-        if args.save_model and runner.t_env - last_save >= args.save_model_interval:
-            last_save = runner.t_env
-            save_checkpoint(learner, models_dir, runner.t_env, console)
-        if runner.t_env - last_log >= args.log_interval:
+        if runner.t_env - loop.last_test >= args.test_interval:
+            loop.last_test = runner.t_env
+            run_test(runner, logger, state.token)
+        if runner.t_env - loop.last_log >= args.log_interval:
+            loop.last_log = runner.t_env
             elapsed = time.time() - start
             sps = (runner.t_env - t_start) / max(elapsed, 1e-9)
-            logger.log_stat("env_steps_per_s", sps, runner.t_env)
-            logger.log_stat("collect_seconds", collect_s, runner.t_env)
-            logger.log_stat("train_seconds", train_s, runner.t_env)
+            logger.log_timing("env_steps_per_s", sps, runner.t_env)
+            logger.log_timing("collect_seconds", collect_s, runner.t_env)
+            logger.log_timing("train_seconds", train_s, runner.t_env)
             logger.log_stat("episode", runner.episode, runner.t_env)
             logger.print_recent_stats(
                 f"t_env {runner.t_env} / {args.t_max} | {sps:.0f} env steps/s | "
                 f"elapsed {format_seconds(elapsed)} | left {time_left(runner.t_env - t_start, args.t_max - t_start, elapsed)}"
             )
-            last_log = runner.t_env
-    last_test_stats = run_test(runner, logger)
+        if args.save_model and runner.t_env - loop.last_save >= args.save_model_interval:
+            loop.last_save = runner.t_env
+            save_run_checkpoint(state)
+    last_test_stats = run_test(runner, logger, state.token)
     if args.save_model:
-        save_checkpoint(learner, models_dir, runner.t_env, console)
-    logger.print_recent_stats(f"finished: t_env {runner.t_env} in {time.time() - start:.0f} s")
-    return last_test_stats
+        save_run_checkpoint(state)
+    elapsed = time.time() - start
+    logger.print_recent_stats(f"finished: t_env {runner.t_env} in {format_seconds(elapsed)}")
+    return {**last_test_stats, "env_steps_per_s": (runner.t_env - t_start) / max(elapsed, 1e-9),
+            "collect_seconds": collect_s, "train_seconds": train_s}
 
 
-def run_test(runner, logger: Logger) -> dict[str, float]:
-    """One greedy test phase; returns its stats by name."""
-    runner.run(test_mode=True)
+def run_test(runner, logger: Logger, token: str = "") -> dict[str, float]:
+    """One greedy test phase; returns its stats by name.
+
+    Where the controller stores options (DIOMIX, LDSA), logs the option analytics as
+    ``test_option_*`` and, with ``option_trace_episodes`` > 0 and a run ``token``, dumps the first
+    test episodes to ``<local_results_path>/option_traces/<token>/<t_env>.csv``.
+    """
+    batch = runner.run(test_mode=True)
+    field = runner.mac.executing_option_field
+    if field is not None:
+        info = runner.get_env_info()
+        for key, value in batch_option_stats(batch, field, runner.mac.n_options, info["n_actions"]).items():
+            logger.log_stat(f"test_{key}", value, runner.t_env)
+        n_trace = runner.args.option_trace_episodes
+        if token and n_trace > 0:
+            trace_dir = Path(runner.args.local_results_path) / "option_traces" / token
+            write_trace(trace_dir / f"{runner.t_env}.csv", batch, field, n_trace)
+            write_action_names(trace_dir, action_names(info))
     return {key: values[-1][1] for key, values in logger.recent.items() if key.startswith("test_")}
 
 
-def save_checkpoint(learner, models_dir: Path, t_env: int, console) -> None:
-    path = models_dir / str(t_env)
-    learner.save_models(path)
-    console.info(f"saved checkpoint {path}")
+def save_run_checkpoint(state: Run) -> Path:
+    """Write ``results/models/<token>/<t_env>/`` atomically: ``learner.pt`` (networks, targets,
+    optimiser), ``state.pt`` (counters, replay buffer, RNG states) and ``config.json``."""
+    def write(directory: Path) -> None:
+        state.learner.save_models(directory)
+        save_state_dicts({
+            "t_env": state.runner.t_env,
+            "runner": state.runner.state_dict(),
+            "buffer": state.buffer.state_dict() if state.args.save_buffer else None,
+            "loop": asdict(state.loop),
+            "rng": {"python": random.getstate(), "numpy": np.random.get_state(), "torch": torch.get_rng_state()},
+        }, directory / "state.pt")
+        config = {k: v for k, v in vars(state.args).items() if k not in ENV_SIZES}
+        (directory / "config.json").write_text(json.dumps(config, indent=2, sort_keys=True))
+
+    path = write_checkpoint_dir(state.models_dir, state.runner.t_env, write, state.args.keep_checkpoints)
+    state.logger.console.info(f"saved checkpoint {path}")
+    return path
+
+
+def load_run_checkpoint(state: Run, path: Path) -> None:
+    """Restore everything ``save_run_checkpoint`` wrote; RNGs last, after every module exists."""
+    state.learner.load_models(path)
+    saved = load_state_dicts(path / "state.pt", {})
+    state.runner.load_state_dict(saved["runner"])
+    if saved["buffer"] is not None:
+        state.buffer.load_state_dict(saved["buffer"])
+    state.loop = LoopState(**saved["loop"])
+    random.setstate(saved["rng"]["python"])
+    np.random.set_state(saved["rng"]["numpy"])
+    torch.set_rng_state(saved["rng"]["torch"])
+
+
+def last_checkpoint_note(state: Run) -> str:
+    try:
+        return f"last good checkpoint: {find_checkpoint(state.models_dir)}"
+    except CheckpointError:
+        return "no checkpoint was saved before"

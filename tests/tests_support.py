@@ -1,11 +1,67 @@
-"""Helpers imported by tests (kept out of conftest so they can be imported by name)."""
+"""Test helpers imported by name: a tiny deterministic env with known answers, an args builder,
+and a logger that records. (Kept out of conftest.py: several conftest modules exist.)"""
 from __future__ import annotations
 
 from collections import defaultdict
+from types import SimpleNamespace
 
-from conftest import make_args
+import numpy as np
+from envs.multiagentenv import MultiAgentEnv
+from utils.config import CONFIG_DIR, load_yaml
 
-__all__ = ["RecordingLogger", "make_args"]
+
+class CountingEnv(MultiAgentEnv):
+    """Env b lasts ``lengths[b]`` steps; reward = number of agents that chose action 1.
+
+    Obs of agent i at step t: one-hot of t (length ``limit``) followed by one-hot of i; state =
+    one-hot of t. Action 2 is unavailable to agent 0. Envs with ``truncate[b]`` end by the time
+    limit (``truncated``), the others terminate.
+    """
+
+    def __init__(self, batch_size: int, lengths: list[int], truncate: list[bool], n_agents: int = 2, limit: int = 5):
+        self.batch_size, self.n_agents, self.n_actions, self.episode_limit = batch_size, n_agents, 3, limit
+        self.lengths = np.asarray(lengths)
+        self.truncate = np.asarray(truncate)
+        self.reset()
+
+    def reset(self, seed: int | None = None) -> None:
+        self.t = np.zeros(self.batch_size, dtype=np.int64)
+        self.active = np.ones(self.batch_size, dtype=bool)
+
+    def step(self, actions):
+        actions = self.check_actions(actions, self.active)
+        reward = np.where(self.active, (actions == 1).sum(1), 0).astype(np.float32)
+        self.t += self.active
+        ended = self.active & (self.t >= self.lengths)
+        self.active &= ~ended
+        return reward, ended, {"truncated": ended & self.truncate, "won": ended & ~self.truncate}
+
+    def get_obs(self):
+        obs = np.zeros((self.batch_size, self.n_agents, self.episode_limit + 1 + self.n_agents), np.float32)
+        obs[np.arange(self.batch_size), :, self.t] = 1
+        obs[:, np.arange(self.n_agents), self.episode_limit + 1 + np.arange(self.n_agents)] = 1
+        return obs
+
+    def get_state(self):
+        state = np.zeros((self.batch_size, self.episode_limit + 1), np.float32)
+        state[np.arange(self.batch_size), self.t] = 1
+        return state
+
+    def get_avail_actions(self):
+        avail = np.ones((self.batch_size, self.n_agents, self.n_actions), np.uint8)
+        avail[:, 0, 2] = 0
+        return avail
+
+    def get_env_info(self):
+        return {"n_agents": self.n_agents, "n_actions": self.n_actions, "obs_shape": self.get_obs().shape[-1],
+                "state_shape": self.get_state().shape[-1], "episode_limit": self.episode_limit}
+
+
+def make_args(**overrides) -> SimpleNamespace:
+    """The default config (config/default.yaml) with ``overrides``, as the learner sees it."""
+    config = load_yaml(CONFIG_DIR / "default.yaml")
+    config.update(overrides)
+    return SimpleNamespace(**config)
 
 
 class RecordingLogger:

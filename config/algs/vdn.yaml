@@ -1,5 +1,6 @@
 # VDN as the paper's JaxMARL baseline (Appendix Table 1/2 rows shared by both envs).
-# Env-specific rows (hidden dim, init scale, buffer, epsilon anneal, budget) live in config/envs/.
+# Env-specific rows (hidden dim, init scale, buffer, epsilon anneal, num steps -> train_every,
+# budget) live in config/envs/.
 name: vdn
 mac: basic_mac
 agent: rnn
@@ -10,7 +11,6 @@ obs_agent_id: true
 epsilon_start: 1.0
 epsilon_finish: 0.05
 batch_size_run: 8
-train_every: 1024
 updates_per_train: 1
 batch_size: 32
 lr: 0.001

@@ -14,6 +14,37 @@ import numpy as np
 import torch
 
 
+def full_scheme(scheme: dict[str, dict[str, Any]], preprocess: dict[str, tuple[str, list]]) -> dict[str, dict[str, Any]]:
+    """``scheme`` plus the fields its preprocess transforms produce and ``filled``."""
+    full = dict(scheme)
+    for field, (new_field, transforms) in preprocess.items():
+        vshape, dtype = scheme[field]["vshape"], scheme[field].get("dtype", torch.float32)
+        for transform in transforms:
+            vshape, dtype = transform.infer_output_info(vshape, dtype)
+        full[new_field] = {"vshape": vshape, "dtype": dtype, "group": scheme[field].get("group")}
+    full["filled"] = {"vshape": (1,), "dtype": torch.uint8}
+    return full
+
+
+def field_shapes(scheme: dict[str, dict[str, Any]], groups: dict[str, int], batch_size: int,
+                 max_seq_length: int) -> dict[str, tuple[tuple[int, ...], torch.dtype]]:
+    """Tensor shape ``[batch, T, (group size,) *vshape]`` and dtype of every field of a full scheme."""
+    shapes = {}
+    for field, info in scheme.items():
+        shape = (batch_size, max_seq_length)
+        if info.get("group"):
+            shape += (groups[info["group"]],)
+        shapes[field] = (shape + tuple(info["vshape"]), info.get("dtype", torch.float32))
+    return shapes
+
+
+def storage_bytes(scheme: dict[str, dict[str, Any]], groups: dict[str, int], preprocess: dict[str, tuple[str, list]],
+                  batch_size: int, max_seq_length: int) -> int:
+    """Bytes that an EpisodeBatch of this scheme and size allocates."""
+    shapes = field_shapes(full_scheme(scheme, preprocess), groups, batch_size, max_seq_length)
+    return sum(int(np.prod(shape)) * torch.empty((), dtype=dtype).element_size() for shape, dtype in shapes.values())
+
+
 class EpisodeBatch:
     """``batch_size`` padded episodes of length ``max_seq_length``, one tensor per field."""
 
@@ -27,7 +58,7 @@ class EpisodeBatch:
         preprocess: dict[str, tuple[str, list]] | None = None,
         device: str | torch.device = "cpu",
     ):
-        self.scheme = dict(scheme)
+        self.scheme = scheme
         self.groups = groups
         self.batch_size = batch_size
         self.max_seq_length = max_seq_length
@@ -36,19 +67,11 @@ class EpisodeBatch:
         if data is not None:
             self.data = data
             return
-        for field, (new_field, transforms) in self.preprocess.items():
-            vshape, dtype = self.scheme[field]["vshape"], self.scheme[field].get("dtype", torch.float32)
-            for transform in transforms:
-                vshape, dtype = transform.infer_output_info(vshape, dtype)
-            self.scheme[new_field] = {"vshape": vshape, "dtype": dtype, "group": self.scheme[field].get("group")}
-        self.scheme["filled"] = {"vshape": (1,), "dtype": torch.uint8}
-        self.data = {}
-        for field, info in self.scheme.items():
-            shape = (batch_size, max_seq_length)
-            if info.get("group"):
-                shape += (groups[info["group"]],)
-            shape += tuple(info["vshape"])
-            self.data[field] = torch.zeros(shape, dtype=info.get("dtype", torch.float32), device=self.device)
+        self.scheme = full_scheme(scheme, self.preprocess)
+        self.data = {
+            field: torch.zeros(shape, dtype=dtype, device=self.device)
+            for field, (shape, dtype) in field_shapes(self.scheme, groups, batch_size, max_seq_length).items()
+        }
 
     def update(self, data: dict[str, Any], bs: slice | np.ndarray = slice(None), ts: int | slice = slice(None)) -> None:
         """Write arrays into ``[bs, ts]`` of the named fields (applying preprocess transforms)."""
@@ -143,6 +166,33 @@ class ReplayBuffer(EpisodeBatch):
             raise ValueError(f"cannot sample {batch_size} episodes from {self.episodes_in_buffer}")
         chosen = self.rng.choice(self.episodes_in_buffer, size=batch_size, replace=False)
         return self[torch.as_tensor(chosen, device=self.device)]
+
+    def state_dict(self) -> dict[str, Any]:
+        """Stored episodes (only the filled slots), ring position and sampling RNG state."""
+        n = self.episodes_in_buffer
+        return {
+            "data": {k: v[:n].clone() for k, v in self.data.items()},
+            "buffer_index": self.buffer_index,
+            "episodes_in_buffer": n,
+            "rng": self.rng.bit_generator.state,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        n = state["episodes_in_buffer"]
+        if n > self.buffer_size:
+            raise ValueError(f"saved buffer holds {n} episodes, more than buffer_size {self.buffer_size}")
+        for field, value in state["data"].items():
+            if field not in self.data:
+                raise KeyError(f"saved buffer field '{field}' is not in this run's scheme {sorted(self.data)}")
+            if value.shape[1:] != self.data[field].shape[1:]:
+                raise ValueError(
+                    f"saved buffer field '{field}' has shape {tuple(value.shape[1:])} per episode, "
+                    f"this run expects {tuple(self.data[field].shape[1:])}"
+                )
+            self.data[field][:n] = value.to(self.device)
+        self.buffer_index = state["buffer_index"]
+        self.episodes_in_buffer = n
+        self.rng.bit_generator.state = state["rng"]
 
     def __repr__(self) -> str:
         return f"ReplayBuffer({self.episodes_in_buffer}/{self.buffer_size} episodes, fields={sorted(self.data)})"

@@ -21,6 +21,10 @@ class BasicMAC:
 
     # Batch fields this controller writes beyond the runner's own (see run.build_scheme).
     extra_scheme: dict = {}
+    # The batch field holding, per step, the option (DIOMIX) or subtask (LDSA) that executes the
+    # action, read by the option analytics and replays; None for plain action controllers.
+    executing_option_field: str | None = None
+    n_options: int = 0
 
     def __init__(self, scheme: dict, groups: dict, args: SimpleNamespace):
         self.n_agents = args.n_agents

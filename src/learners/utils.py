@@ -1,6 +1,7 @@
 """Pieces every value-based learner shares: optimiser, masked means, double-Q action choice."""
 from __future__ import annotations
 
+import logging
 from types import SimpleNamespace
 from typing import Iterable
 
@@ -8,13 +9,17 @@ import torch
 
 
 def build_optimizer(params: Iterable[torch.nn.Parameter], args: SimpleNamespace) -> torch.optim.Optimizer:
-    """Adam or AdamW (decoupled weight decay, as optax.adamw) from ``lr``, ``optim_eps``, ``weight_decay``."""
+    """Adam, AdamW (decoupled weight decay, as optax.adamw) or RMSprop (PyMARL's, smoothing
+    ``optim_alpha``) from ``lr``, ``optim_eps``, ``weight_decay``."""
     params = list(params)
     if args.optimizer == "adamw":
         return torch.optim.AdamW(params, lr=args.lr, eps=args.optim_eps, weight_decay=args.weight_decay)
     if args.optimizer == "adam":
         return torch.optim.Adam(params, lr=args.lr, eps=args.optim_eps, weight_decay=args.weight_decay)
-    raise ValueError(f"config key 'optimizer': unknown optimizer '{args.optimizer}' (valid: adam, adamw)")
+    if args.optimizer == "rmsprop":
+        return torch.optim.RMSprop(params, lr=args.lr, alpha=args.optim_alpha, eps=args.optim_eps,
+                                   weight_decay=args.weight_decay)
+    raise ValueError(f"config key 'optimizer': unknown optimizer '{args.optimizer}' (valid: adam, adamw, rmsprop)")
 
 
 def masked_mean(values: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -25,3 +30,31 @@ def masked_mean(values: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
 def greedy_actions(q: torch.Tensor, avail: torch.Tensor) -> torch.Tensor:
     """``argmax_a q [..., A]`` over available actions -> ``[..., 1]`` (index 0 if none available)."""
     return q.masked_fill(avail == 0, -1e10).argmax(dim=-1, keepdim=True)
+
+
+class NonFiniteLossError(FloatingPointError):
+    """A loss term became NaN or infinite; names the term and the env step."""
+
+    def __init__(self, term: str, t_env: int, note: str = ""):
+        super().__init__(f"loss term '{term}' is not finite at t_env {t_env}" + (f"; {note}" if note else ""))
+        self.term = term
+        self.t_env = t_env
+
+
+def check_update(terms: dict[str, torch.Tensor], q_abs_max: float, t_env: int, args) -> bool:
+    """Guards run before every optimiser step.
+
+    A non-finite loss term raises NonFiniteLossError, or (``skip_nonfinite_updates``) is logged
+    and the update skipped (returns False). ``|Q| > q_divergence_bound`` logs a warning.
+    """
+    console = logging.getLogger("diomix")
+    for name, value in terms.items():
+        if not bool(torch.isfinite(value).all()):
+            if args.skip_nonfinite_updates:
+                console.warning(f"skipping the update at t_env {t_env}: loss term '{name}' is not finite")
+                return False
+            raise NonFiniteLossError(name, t_env)
+    if q_abs_max > args.q_divergence_bound:
+        console.warning(f"Q-values diverging at t_env {t_env}: max |Q| = {q_abs_max:.4g} > "
+                        f"q_divergence_bound {args.q_divergence_bound:.4g}")
+    return True

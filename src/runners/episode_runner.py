@@ -2,12 +2,14 @@
 from __future__ import annotations
 
 from types import SimpleNamespace
+from typing import Callable
 
 import numpy as np
 import torch
 
 from components.episode_buffer import EpisodeBatch
 from envs import REGISTRY as env_registry
+from envs.multiagentenv import MultiAgentEnv
 
 
 class EpisodeRunner:
@@ -42,8 +44,17 @@ class EpisodeRunner:
     def get_env_info(self) -> dict:
         return self.env_info
 
-    def run(self, test_mode: bool = False) -> EpisodeBatch:
-        """Play one episode in every env (greedy in test mode) and log its returns."""
+    def run(self, test_mode: bool = False,
+            on_step: Callable[[MultiAgentEnv, EpisodeBatch, int], None] | None = None) -> EpisodeBatch:
+        """Play one episode in every env (greedy in test mode) and log its returns.
+
+        ``on_step(env, batch, t)``, when given, sees every situation the envs pass through: it is
+        called once after the reset (t = 0, before the first action) and once after each env step
+        (t = number of steps taken), after ``state``/``obs``/``avail_actions`` of slot t were
+        written and before the actions of step t are chosen: ``1 + max episode length`` calls.
+        Env b is in a situation of its own episode at t iff t == 0 or ``batch["filled"][b, t - 1]``
+        (an ended env keeps its final situation). Used by tools/render_replay.py to take frames.
+        """
         env = self.test_env if test_mode else self.env
         n_envs = env.batch_size
         batch = EpisodeBatch(self.scheme, self.groups, n_envs, self.episode_limit + 1,
@@ -56,7 +67,11 @@ class EpisodeRunner:
         won = np.zeros(n_envs, dtype=bool)
         t = 0
         while True:
-            batch.update({"state": env.get_state(), "obs": env.get_obs(), "avail_actions": env.get_avail_actions()}, ts=t)
+            obs, state = env.get_obs(), env.get_state()
+            check_finite(obs, state, t)
+            batch.update({"state": state, "obs": obs, "avail_actions": env.get_avail_actions()}, ts=t)
+            if on_step is not None:
+                on_step(env, batch, t)
             if not active.any():
                 break
             if t >= self.episode_limit:
@@ -103,6 +118,34 @@ class EpisodeRunner:
             self.train_stats = {key: [] for key in stats}
             self.log_train_stats_t = self.t_env
 
+    def state_dict(self) -> dict:
+        """Counters, pending train stats and the reset-seed generators (they seed every env)."""
+        return {
+            "t_env": self.t_env,
+            "episode": self.episode,
+            "train_stats": {k: list(v) for k, v in self.train_stats.items()},
+            "log_train_stats_t": self.log_train_stats_t,
+            "rng": {mode: rng.bit_generator.state for mode, rng in self.rng.items()},
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        self.t_env = state["t_env"]
+        self.episode = state["episode"]
+        self.train_stats = {k: list(v) for k, v in state["train_stats"].items()}
+        self.log_train_stats_t = state["log_train_stats_t"]
+        for mode, rng_state in state["rng"].items():
+            self.rng[mode].bit_generator.state = rng_state
+
     def close_env(self) -> None:
         self.env.close()
         self.test_env.close()
+
+
+def check_finite(obs: np.ndarray, state: np.ndarray, t: int) -> None:
+    """Stop at the source when an env emits NaN/inf: ``obs [B, N, obs]``, ``state [B, S]``."""
+    if not np.isfinite(obs).all():
+        env, agent = np.argwhere(~np.isfinite(obs).all(-1))[0]
+        raise ValueError(f"env {env}, agent {agent}: non-finite observation at step {t}: {obs[env, agent].tolist()}")
+    if not np.isfinite(state).all():
+        env = np.argwhere(~np.isfinite(state).all(-1))[0][0]
+        raise ValueError(f"env {env}: non-finite state at step {t}")

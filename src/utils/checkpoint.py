@@ -2,8 +2,9 @@
 from __future__ import annotations
 
 import os
+import shutil
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import torch
 
@@ -58,3 +59,44 @@ def load_state_dicts(path: Path, modules: dict[str, torch.nn.Module]) -> dict[st
                 )
         module.load_state_dict(saved)
     return states
+
+
+def find_checkpoint(path: str | Path, load_step: int = 0) -> Path:
+    """Resolve ``path`` to one ``<t_env>`` checkpoint directory.
+
+    ``path`` is either a checkpoint directory itself (it holds ``learner.pt``) or a run's
+    ``results/models/<token>`` directory, in which case the newest complete checkpoint is taken
+    for ``load_step`` 0, else the one closest to ``load_step``. Partial writes (``.<t>.tmp``)
+    are never picked.
+    """
+    root = Path(path)
+    if not root.is_dir():
+        raise CheckpointError(f"checkpoint path does not exist or is not a directory: {root}")
+    if (root / "learner.pt").is_file():
+        return root
+    steps = sorted(int(p.name) for p in root.iterdir() if p.is_dir() and p.name.isdigit())
+    if not steps:
+        raise CheckpointError(f"{root} holds no <t_env> checkpoint directories")
+    step = max(steps) if load_step == 0 else min(steps, key=lambda s: abs(s - load_step))
+    return root / str(step)
+
+
+def write_checkpoint_dir(models_dir: Path, t_env: int, write: Callable[[Path], None], keep: int) -> Path:
+    """Create ``models_dir/<t_env>/`` atomically: ``write(tmp_dir)`` fills a hidden temporary
+    directory, which is then renamed into place; a kill at any point leaves either the previous
+    checkpoints only or the complete new one. Keeps the newest ``keep`` checkpoints (0: all)."""
+    models_dir = Path(models_dir)
+    models_dir.mkdir(parents=True, exist_ok=True)
+    tmp = models_dir / f".{t_env}.tmp"
+    final = models_dir / str(t_env)
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
+    write(tmp)
+    if final.exists():
+        shutil.rmtree(final)
+    os.replace(tmp, final)
+    if keep > 0:
+        steps = sorted(int(p.name) for p in models_dir.iterdir() if p.is_dir() and p.name.isdigit())
+        for step in steps[:-keep]:
+            shutil.rmtree(models_dir / str(step))
+    return final

@@ -152,3 +152,25 @@ def build_config(alg: str, env: str, overrides: list[str], config_dir: Path = CO
     if not config["name"]:
         config["name"] = alg
     return config
+
+
+# Keys a resumed run may change; every other key must equal the checkpoint's.
+RESUME_OVERRIDABLE = ("t_max", "resume", "torch_threads", "use_cuda")
+
+
+def merge_resume_config(config: dict[str, Any], saved: dict[str, Any], t_env: int) -> dict[str, Any]:
+    """The config of a resumed run: the checkpoint's ``saved`` config with the
+    RESUME_OVERRIDABLE keys of the command line's ``config``.
+
+    Raises ConfigError naming every other key whose value differs (the command line must be the
+    original run's), and when the checkpoint is already at or past ``t_max`` (a finished run).
+    """
+    differing = [k for k in sorted(set(config) | set(saved)) if k not in RESUME_OVERRIDABLE and config.get(k) != saved.get(k)]
+    if differing:
+        changes = ", ".join(f"'{k}' ({saved.get(k)!r} in the checkpoint, {config.get(k)!r} now)" for k in differing)
+        raise ConfigError(f"resume: the config differs from the checkpoint's in {changes}; "
+                          f"rerun the original command with resume=... (only {', '.join(RESUME_OVERRIDABLE)} may change)")
+    if t_env >= config["t_max"]:
+        raise ConfigError(f"resume: the run is finished (checkpoint at t_env {t_env} >= t_max {config['t_max']}); "
+                          f"raise t_max to continue it")
+    return {**saved, **{k: config[k] for k in RESUME_OVERRIDABLE}}

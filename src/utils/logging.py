@@ -50,6 +50,17 @@ class Logger:
         if self.sacred_run is not None:
             self.sacred_run.log_scalar(key, value, t)
 
+    def log_timing(self, key: str, value: float, t: int) -> None:
+        """A wall-clock stat: console and TensorBoard like any stat, but kept out of sacred's
+        metrics.json (in sacred's info.json under ``timing`` instead) so that metrics.json is a
+        deterministic function of the config and seed."""
+        value = float(value)
+        self.recent[key].append((t, value))
+        if self.tb_writer is not None:
+            self.tb_writer.add_scalar(key, value, t)
+        if self.sacred_run is not None:
+            self.sacred_run.info.setdefault("timing", {}).setdefault(key, []).append([t, value])
+
     def print_recent_stats(self, header: str) -> None:
         """One console block: ``header`` then every stat's recent mean, four per line."""
         items = [f"{key:>22}: {np.mean([v for _, v in values]):10.4f}" for key, values in sorted(self.recent.items())]

@@ -38,9 +38,9 @@ def make_batch(scheme, groups, preprocess, seed=0, lengths=(3, 2)) -> EpisodeBat
 
 def test_loss_falls_on_a_fixed_batch():
     torch.manual_seed(0)
-    learner, scheme, groups, preprocess = make_learner(target_update_interval=10_000)
+    learner, scheme, groups, preprocess = make_learner(target_update_interval=10_000, lr=0.005)
     batch = make_batch(scheme, groups, preprocess)
-    losses = [learner.train(batch, t_env=i, episode_num=0)["loss"] for i in range(200)]
+    losses = [learner.train(batch, t_env=i, episode_num=0)["loss"] for i in range(60)]
     assert losses[-1] < 0.1 * losses[0]
 
 

@@ -1,0 +1,14 @@
+# MPE simple_spread_v3 (PettingZoo mpe2); hyperparameters: paper Table 2
+env: mpe_spread
+env_args:
+  n_agents: 3
+  local_ratio: 0.5
+  max_cycles: 25
+t_max: 2050000
+buffer_size: 5000
+train_every: 200
+rnn_hidden_dim: 64
+agent_init_scale: 2.0
+epsilon_anneal_time: 80000
+test_interval: 100000
+test_nepisode: 32

@@ -1,0 +1,17 @@
+# SMAX 5m_vs_6m (numpy port of JaxMARL's HeuristicEnemySMAX); hyperparameters: paper Table 1
+env: smax
+env_args:
+  map_name: "5m_vs_6m"
+  reward_scale: 10.0
+  max_steps: 100
+  walls_cause_death: true
+  see_enemy_actions: true
+  attack_mode: "closest"
+t_max: 20000000
+buffer_size: 3000
+train_every: 1024
+rnn_hidden_dim: 256
+agent_init_scale: 1.0
+epsilon_anneal_time: 800000
+test_interval: 100000
+test_nepisode: 32

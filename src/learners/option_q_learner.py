@@ -1,0 +1,123 @@
+"""OptionQLearner: DIOMIX's joint update of the agents, Phi (action mixer) and Psi (option mixer)."""
+from __future__ import annotations
+
+import copy
+from types import SimpleNamespace
+
+import torch
+
+from components.episode_buffer import EpisodeBatch
+from learners.option_losses import (individual_option_advantage, one_step_targets, option_advantage_loss_eq3,
+                                    option_kl_loss_eq5, td_loss_eq6)
+from learners.q_learner import QLearner, td_stats
+from learners.utils import greedy_actions, masked_mean
+from modules.mixers import REGISTRY as mixer_registry
+
+OPTION_VALUE_LOSSES = ("advantage", "q")
+
+
+def option_mixer_name(args: SimpleNamespace) -> str:
+    """Psi's registry name: ``option_mixer``, or by default the class of Phi, where VDN gets a
+    V(s) term (vdn_state) because a sum of advantages A^i <= 0 cannot fit positive returns."""
+    if args.option_mixer:
+        name = args.option_mixer
+    else:
+        name = "vdn_state" if args.mixer == "vdn" else args.mixer
+    if name not in mixer_registry:
+        raise ValueError(f"config key 'option_mixer': unknown mixer '{name}' (valid: {', '.join(sorted(mixer_registry))})")
+    return name
+
+
+def at_option(values: torch.Tensor, options: torch.Tensor) -> torch.Tensor:
+    """``values [B, T, N, O, A]`` at ``options [B, T, N, 1]`` -> ``[B, T, N, A]``."""
+    index = options[..., None].expand(*options.shape[:-1], 1, values.shape[-1])
+    return torch.gather(values, 3, index).squeeze(3)
+
+
+class OptionQLearner(QLearner):
+    """Minimises L = L_TD + beta_omega L_Omega + beta_lambda L_lambda (eq. 7) with one optimiser
+    over the OptionMAC's agent, Phi (``mixer``) and Psi (``option_mixer``); one target copy of
+    all three, synced every ``target_update_interval`` updates as QLearner does.
+
+    Per transition t of a batch ``[B, T+1]`` (o_{t-1} = ``prev_options[t]``, o_t = ``options[t]``):
+      L_TD     (eq. 6): Phi(Q^i(h_t, o_{t-1}, u_t); s_t) vs
+                        r_t + gamma (1-d_t) PhiBar(QBar^i(hBar_{t+1}, o_t, u*_{t+1}); s_{t+1}),
+                        u* = online argmax over available actions (double Q).
+      L_Omega  (eq. 3): Psi(A^i(h_t, o_t); s_t) vs r_t + gamma (1-d_t) PsiBar(ABar^i(hBar_{t+1}, o_{t+1}); s_{t+1});
+                        o_{t+1} is the stored option where t+1 is a transition, else (the final
+                        slot of a truncated episode) the online greedy option.
+                        ``option_value_loss=q`` mixes Q_Omega^i instead of A^i (figure 7).
+      L_lambda (eq. 5): sum_i KL(softmax(Q_Omega^i(h_t)/kappa) || softmax(Q_Omega^i(h_{t+1})/kappa))
+                        over pairs of consecutive transitions of one episode.
+    """
+
+    def __init__(self, mac, scheme: dict, logger, args: SimpleNamespace):
+        if args.option_value_loss not in OPTION_VALUE_LOSSES:
+            raise ValueError(f"config key 'option_value_loss': unknown value '{args.option_value_loss}' "
+                             f"(valid: {', '.join(OPTION_VALUE_LOSSES)})")
+        # Psi exists before QLearner builds the optimiser over ``modules()``.
+        self.option_mixer = mixer_registry[option_mixer_name(args)](args.n_agents, args.state_shape, args)
+        self.target_option_mixer = copy.deepcopy(self.option_mixer)
+        super().__init__(mac, scheme, logger, args)
+
+    def _option_values(self, q_options: torch.Tensor) -> torch.Tensor:
+        """What Psi mixes: A^i (Definition 1) or, for the figure-7 ablation, Q_Omega^i."""
+        if self.args.option_value_loss == "advantage":
+            return individual_option_advantage(q_options)
+        return q_options
+
+    def compute_losses(self, batch: EpisodeBatch) -> tuple[dict[str, torch.Tensor], dict[str, float]]:
+        """The loss terms of eq. 7 (total under ``loss``) and the stats of ``batch``."""
+        args = self.args
+        rewards = batch["reward"][:, :-1, 0]
+        terminated = batch["terminated"][:, :-1, 0].float()
+        filled = batch["filled"][..., 0].float()
+        mask = filled[:, :-1]
+        states = batch["state"]
+        options = batch["options"]
+
+        self.mac.init_hidden(batch.batch_size)
+        q_actions, q_options = self.mac.forward(batch)
+        with torch.no_grad():
+            self.target_mac.init_hidden(batch.batch_size)
+            target_q_actions, target_q_options = self.target_mac.forward(batch)
+
+        # L_TD (eq. 6): the action at t ran under o_{t-1}; the bootstrap at t+1 runs under o_t.
+        chosen_q = torch.gather(at_option(q_actions[:, :-1], batch["prev_options"][:, :-1]), 3,
+                                batch["actions"][:, :-1]).squeeze(3)
+        with torch.no_grad():
+            next_q = at_option(target_q_actions[:, 1:], options[:, :-1])
+            chooser = at_option(q_actions.detach()[:, 1:], options[:, :-1]) if args.double_q else next_q
+            next_q = torch.gather(next_q, 3, greedy_actions(chooser, batch["avail_actions"][:, 1:])).squeeze(3)
+            td_targets = one_step_targets(rewards, terminated, self.target_mixer(next_q, states[:, 1:]).squeeze(-1),
+                                          args.gamma)
+        q_tot = self.mixer(chosen_q, states[:, :-1]).squeeze(-1)
+        loss_td, td_error = td_loss_eq6(q_tot, td_targets, mask)
+
+        # L_Omega (eq. 3): values of the options chosen at t and at t+1.
+        chosen_a = torch.gather(self._option_values(q_options[:, :-1]), 3, options[:, :-1]).squeeze(3)
+        with torch.no_grad():
+            greedy_next = q_options.detach()[:, 1:].argmax(dim=-1, keepdim=True)
+            next_options = torch.where(filled[:, 1:, None, None] > 0, options[:, 1:], greedy_next)
+            next_a = torch.gather(self._option_values(target_q_options[:, 1:]), 3, next_options).squeeze(3)
+            omega_targets = one_step_targets(rewards, terminated,
+                                             self.target_option_mixer(next_a, states[:, 1:]).squeeze(-1), args.gamma)
+        a_tot = self.option_mixer(chosen_a, states[:, :-1]).squeeze(-1)
+        loss_omega, omega_error = option_advantage_loss_eq3(a_tot, omega_targets, mask)
+
+        # L_lambda (eqs. 4-5): never across an episode end or into padding.
+        loss_lambda = option_kl_loss_eq5(q_options, filled[:, :-1] * filled[:, 1:], args.kappa)
+
+        loss = loss_td + args.beta_omega * loss_omega + args.beta_lambda * loss_lambda
+        terms = {"loss": loss, "loss_td": loss_td, "loss_omega": loss_omega, "loss_lambda": loss_lambda}
+        stats = td_stats(td_error, q_tot, td_targets, mask)
+        stats.update({
+            "option_td_error_abs": masked_mean(omega_error.abs(), mask).item(),
+            "option_value_taken_mean": masked_mean(a_tot, mask).item(),
+            "option_target_mean": masked_mean(omega_targets, mask).item(),
+        })
+        return terms, stats
+
+    def modules(self) -> dict[str, torch.nn.Module]:
+        """The networks a checkpoint holds, by name: QLearner's plus Psi and its target."""
+        return {**super().modules(), "option_mixer": self.option_mixer, "target_option_mixer": self.target_option_mixer}

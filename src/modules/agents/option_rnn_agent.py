@@ -1,0 +1,36 @@
+"""OptionRNNAgent: RNNAgent's trunk with an option head and an option-conditioned action head."""
+from __future__ import annotations
+
+import torch
+import torch.nn as nn
+
+from modules.agents.rnn_agent import RNNAgent
+from modules.init import orthogonal_linear_
+
+
+class OptionRNNAgent(RNNAgent):
+    """Per-agent option values and option-conditioned action values (paper Figure 1c).
+
+    inputs -> Linear -> ReLU -> GRU -> h; two heads read h independently:
+      option head  Q_Omega(h)      -> ``[n_options]``
+      action head  Q(h, omega, .)  -> ``[n_actions]`` for every omega: one linear head per
+      option (a single ``Linear(H, n_options * n_actions)``), so an option can reorder the
+      action values entirely and the learner gathers whichever option it needs.
+
+    ``forward(inputs [B*N, T, input_dim], hidden [1, B*N, H])`` ->
+    ``(q_actions [B*N, T, n_options, n_actions], q_options [B*N, T, n_options], hidden)``.
+    """
+
+    def __init__(self, input_shape: int, n_actions: int, hidden_dim: int, init_scale: float = 1.0, n_options: int = 4):
+        super().__init__(input_shape, n_actions, hidden_dim, init_scale)
+        self.n_options = n_options
+        self.n_actions = n_actions
+        self.fc2 = nn.Linear(hidden_dim, n_options * n_actions)
+        self.fc_option = nn.Linear(hidden_dim, n_options)
+        orthogonal_linear_(self.fc2, init_scale)
+        orthogonal_linear_(self.fc_option, init_scale)
+
+    def forward(self, inputs: torch.Tensor, hidden: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        h, hidden = self.encode(inputs, hidden)
+        q_actions = self.fc2(h).view(*h.shape[:-1], self.n_options, self.n_actions)
+        return q_actions, self.fc_option(h), hidden

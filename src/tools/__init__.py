@@ -1,0 +1,1 @@
+"""Command-line tools that read run outputs (traces, logs) and draw figures."""

@@ -1,0 +1,182 @@
+"""Collect every sacred run under ``results/sacred/`` into one tidy CSV and a summary table.
+
+    python src/tools/collect.py [--results results] [--out results/collected] [--keys beta_lambda,...]
+
+``runs.csv`` has one row per logged value: alg, env, map, seed, t_env, metric, value, run (the
+sacred dir relative to results/sacred), then one column per *variant key*: a config key whose
+value differs between runs of the same (alg, env, map), seed aside (e.g. ``beta_lambda`` in the
+figure 6c ablation), plus the ``--keys`` asked for. ``summary.csv`` (also printed) has, per (alg,
+env, map, variant), the median and 25/75 percentiles over seeds of the final test return and win
+rate. Only COMPLETED training runs count (no ``evaluate=True`` records); where one seed of a
+variant completed more than once, the newest record is kept.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+TIDY_COLUMNS = ["alg", "env", "map", "seed", "t_env", "metric", "value", "run"]
+# Keys that never make a variant: identity columns, and keys that say where/how a run executed.
+NOT_VARIANTS = {"name", "env", "env_args.map_name", "seed", "local_results_path", "torch_threads", "use_cuda",
+                "use_tensorboard", "save_model", "checkpoint_path", "load_step", "resume", "evaluate"}
+FINAL_METRICS = {"test_return": "test_return_mean", "test_won": "test_won_mean"}
+
+
+@dataclass
+class Record:
+    """One completed sacred run."""
+
+    run: str
+    config: dict[str, Any]
+    metrics: dict[str, dict[str, list]]
+    start_time: str
+
+    @property
+    def flat_config(self) -> dict[str, Any]:
+        """The config with env_args flattened to dotted ``env_args.KEY`` keys."""
+        flat = {k: v for k, v in self.config.items() if k != "env_args"}
+        flat.update({f"env_args.{k}": v for k, v in self.config.get("env_args", {}).items()})
+        return flat
+
+    @property
+    def identity(self) -> tuple[str, str, str]:
+        """(alg name, env, map name or "")."""
+        return self.config["name"], self.config["env"], str(self.config.get("env_args", {}).get("map_name", ""))
+
+
+def read_records(results: Path) -> list[Record]:
+    """Every COMPLETED, non-evaluation sacred run under ``results/sacred/*/*/<id>/``."""
+    records = []
+    for run_json in sorted(Path(results).glob("sacred/*/*/*/run.json")):
+        run_dir = run_json.parent
+        try:
+            run = json.loads(run_json.read_text())
+            config = json.loads((run_dir / "config.json").read_text())
+            metrics = json.loads((run_dir / "metrics.json").read_text())
+        except (OSError, json.JSONDecodeError):
+            continue  # a run still being written, or a broken record
+        if run.get("status") != "COMPLETED" or config.get("evaluate"):
+            continue
+        rel = run_dir.relative_to(Path(results) / "sacred").as_posix()
+        records.append(Record(rel, config, metrics, run.get("start_time", "")))
+    return records
+
+
+def variant_keys(records: list[Record], extra: list[str] = ()) -> list[str]:
+    """Config keys whose value differs within some (alg, env, map) group, plus ``extra``."""
+    groups: dict[tuple, list[dict]] = {}
+    for record in records:
+        groups.setdefault(record.identity, []).append(record.flat_config)
+    keys = set(extra)
+    for configs in groups.values():
+        for key in set().union(*configs) - NOT_VARIANTS:
+            if len({json.dumps(c.get(key), sort_keys=True) for c in configs}) > 1:
+                keys.add(key)
+    return sorted(keys)
+
+
+def _cell(value: Any) -> str:
+    """A variant value as CSV text: strings as they are, "" for a key the run lacks, else JSON."""
+    if value is None:
+        return ""
+    return value if isinstance(value, str) else json.dumps(value)
+
+
+def latest_per_seed(records: list[Record], keys: list[str]) -> list[Record]:
+    """Keep the newest record of each (alg, env, map, variant, seed): a re-run replaces."""
+    newest: dict[tuple, Record] = {}
+    for record in sorted(records, key=lambda r: r.start_time):
+        flat = record.flat_config
+        newest[(*record.identity, *(_cell(flat.get(k)) for k in keys), record.config["seed"])] = record
+    return sorted(newest.values(), key=lambda r: r.run)
+
+
+def tidy_rows(records: list[Record], keys: list[str]) -> list[dict[str, Any]]:
+    """One row per (run, metric, logged step)."""
+    rows = []
+    for record in records:
+        alg, env, map_name = record.identity
+        variant = {k: _cell(record.flat_config.get(k)) for k in keys}
+        for metric in sorted(record.metrics):
+            series = record.metrics[metric]
+            for step, value in zip(series.get("steps", []), series.get("values", [])):
+                rows.append({"alg": alg, "env": env, "map": map_name, "seed": record.config["seed"], "t_env": step,
+                             "metric": metric, "value": value, "run": record.run, **variant})
+    return rows
+
+
+def summarise(records: list[Record], keys: list[str]) -> list[dict[str, Any]]:
+    """Per (alg, env, map, variant): seeds, median t_env of the last test, and median / 25th /
+    75th percentile over seeds of the final test return and win rate ("" where not logged)."""
+    groups: dict[tuple, list[Record]] = {}
+    for record in records:
+        flat = record.flat_config
+        groups.setdefault((*record.identity, *(_cell(flat.get(k)) for k in keys)), []).append(record)
+    rows = []
+    for group, members in sorted(groups.items()):
+        row: dict[str, Any] = dict(zip(["alg", "env", "map", *keys], group))
+        row["seeds"] = len(members)
+        last_steps = [m.metrics[FINAL_METRICS["test_return"]]["steps"][-1] for m in members
+                      if m.metrics.get(FINAL_METRICS["test_return"], {}).get("steps")]
+        row["t_env"] = int(np.median(last_steps)) if last_steps else ""
+        for short, metric in FINAL_METRICS.items():
+            finals = [m.metrics[metric]["values"][-1] for m in members if m.metrics.get(metric, {}).get("values")]
+            p25, median, p75 = np.percentile(finals, [25, 50, 75]) if finals else ("", "", "")
+            row.update({f"{short}_median": median, f"{short}_p25": p25, f"{short}_p75": p75})
+        rows.append(row)
+    return rows
+
+
+def write_csv(path: Path, rows: list[dict[str, Any]], columns: list[str]) -> Path:
+    """Write ``rows`` with a header of ``columns``; returns ``path``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=columns)
+        writer.writeheader()
+        writer.writerows(rows)
+    return path
+
+
+def format_table(rows: list[dict[str, Any]], columns: list[str]) -> str:
+    """A plain aligned text table (floats to 3 decimals)."""
+    def text(value: Any) -> str:
+        return f"{value:.3f}" if isinstance(value, (float, np.floating)) else str(value)
+
+    cells = [columns] + [[text(row.get(c, "")) for c in columns] for row in rows]
+    widths = [max(len(line[i]) for line in cells) for i in range(len(columns))]
+    return "\n".join("  ".join(cell.ljust(w) for cell, w in zip(line, widths)).rstrip() for line in cells)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Collect RESULTS into OUT/runs.csv and OUT/summary.csv and print the summary; exit status."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--results", type=Path, default=Path("results"), help="the local_results_path of the runs")
+    parser.add_argument("--out", type=Path, default=None, help="output folder (default: RESULTS/collected)")
+    parser.add_argument("--keys", default="", help="comma-separated config keys to add as columns (dotted for env_args)")
+    args = parser.parse_args(argv)
+    out = args.out or args.results / "collected"
+    records = read_records(args.results)
+    if not records:
+        print(f"no completed runs under {args.results / 'sacred'}", file=sys.stderr)
+        return 1
+    keys = variant_keys(records, [k for k in args.keys.split(",") if k])
+    records = latest_per_seed(records, keys)
+    runs = write_csv(out / "runs.csv", tidy_rows(records, keys), TIDY_COLUMNS + keys)
+    summary_columns = ["alg", "env", "map", *keys, "seeds", "t_env"] + [
+        f"{short}_{stat}" for short in FINAL_METRICS for stat in ("median", "p25", "p75")]
+    summary_rows = summarise(records, keys)
+    summary = write_csv(out / "summary.csv", summary_rows, summary_columns)
+    print(format_table(summary_rows, summary_columns))
+    print(f"\n{len(records)} runs -> {runs} and {summary}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,277 @@
+"""The pure half of ``src/sweep.py``: expand a grid into run specs, find the runs that already
+completed, and keep the retry books. Nothing here needs Ray, so it is tested on its own.
+
+A run spec is (alg config, env config, seed, overrides). Its ``key`` is a stable hash of those
+four (overrides sorted, values parsed as YAML so ``lr=0.001`` on the command line and
+``lr: 0.001`` in a grid file agree); it names the run in the sweep's books and logs.
+
+A spec counts as completed when some ``<results>/sacred/*/*/*/run.json`` has status COMPLETED
+and the ``config.json`` beside it agrees with the config the spec builds today
+(``utils.config.build_config``) on every key both have, except EXECUTION_KEYS. Keys only one side
+has are skipped, so adding a key to config/default.yaml does not invalidate finished runs.
+"""
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable
+
+import yaml
+
+from utils.config import CONFIG_DIR, build_config
+
+# Keys that choose where and how a run executes, not what it computes: they are passed to the
+# run but ignored by the run key and by the completed-run match.
+EXECUTION_KEYS = frozenset({"local_results_path", "torch_threads", "use_cuda", "use_tensorboard", "save_model"})
+
+
+class SweepError(ValueError):
+    """A grid that cannot be expanded (bad seeds, bad override, bad grid file)."""
+
+
+def parse_seeds(seeds: str | int | Iterable[int]) -> list[int]:
+    """``"0-9"``, ``"0,3,7-8"``, ``5`` or ``[0, 1]`` -> a sorted list of distinct seeds."""
+    if isinstance(seeds, int) and not isinstance(seeds, bool):
+        return [seeds]
+    if not isinstance(seeds, str):
+        return sorted({int(s) for s in seeds})
+    result: set[int] = set()
+    for part in filter(None, (p.strip() for p in seeds.split(","))):
+        lo, sep, hi = part.partition("-")
+        try:
+            first, last = int(lo), int(hi if sep else lo)
+        except ValueError:
+            raise SweepError(f"seeds '{seeds}': '{part}' is not N or N-M") from None
+        if last < first:
+            raise SweepError(f"seeds '{seeds}': range '{part}' is empty")
+        result.update(range(first, last + 1))
+    if not result:
+        raise SweepError(f"seeds '{seeds}' names no seed")
+    return sorted(result)
+
+
+def parse_override_items(items: Iterable[str]) -> dict[str, Any]:
+    """``["lr=0.001", "env_args.map_name=8m"]`` -> ``{"lr": 0.001, "env_args.map_name": "8m"}``
+    (flat dotted keys; values read as YAML, as the `with` overrides of main.py are)."""
+    result: dict[str, Any] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        if not sep or not key:
+            raise SweepError(f"override '{item}' is not of the form key=value")
+        result[key] = yaml.safe_load(raw) if raw != "" else ""
+    return result
+
+
+def format_value(value: Any) -> str:
+    """The `with` text of a value that main.py reads back as the same value (JSON is YAML)."""
+    if isinstance(value, str) and yaml.safe_load(value) == value:
+        return value
+    return json.dumps(value)
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a sweep; ``tags`` are the grid overrides that tell ablation variants apart."""
+
+    alg: str
+    env: str
+    seed: int
+    overrides: tuple[tuple[str, Any], ...] = ()
+    tags: tuple[tuple[str, Any], ...] = ()
+
+    @property
+    def key(self) -> str:
+        """12 hex digits of sha1 over (alg, env, seed, overrides less EXECUTION_KEYS)."""
+        identity = {k: v for k, v in self.overrides if k not in EXECUTION_KEYS}
+        text = json.dumps([self.alg, self.env, self.seed, identity], sort_keys=True, default=str)
+        return hashlib.sha1(text.encode()).hexdigest()[:12]
+
+    def override_items(self) -> list[str]:
+        """The overrides as main.py's ``key=value`` arguments."""
+        return [f"{k}={format_value(v)}" for k, v in self.overrides]
+
+    def argv(self) -> list[str]:
+        """The arguments of ``main.main`` (or ``python src/main.py``) for this run."""
+        return [f"--config={self.alg}", f"--env-config={self.env}", "with", f"seed={self.seed}", *self.override_items()]
+
+    def label(self) -> str:
+        tags = "".join(f" {k}={format_value(v)}" for k, v in self.tags)
+        return f"{self.alg} on {self.env} seed {self.seed}{tags}"
+
+
+@dataclass
+class Grid:
+    """Algs x envs x seeds x every combination of the ``grid`` values, with fixed ``overrides``."""
+
+    algs: list[str]
+    envs: list[str]
+    seeds: list[int]
+    overrides: dict[str, Any] = field(default_factory=dict)
+    grid: dict[str, list[Any]] = field(default_factory=dict)
+
+    def expand(self) -> list[RunSpec]:
+        """Every run spec, seed-major so that a sweep cut short has every variant at low seeds."""
+        if not self.algs or not self.envs or not self.seeds:
+            raise SweepError("a sweep needs at least one alg, one env config and one seed")
+        clash = {"seed"} & (set(self.overrides) | set(self.grid))
+        if clash:
+            raise SweepError("set seeds with --seeds (or `seeds:` in the grid file), not as an override")
+        keys = sorted(self.grid)
+        combos = [dict(zip(keys, values)) for values in itertools.product(*(self.grid[k] for k in keys))]
+        specs = []
+        for seed, env, alg, combo in itertools.product(self.seeds, self.envs, self.algs, combos):
+            overrides = {**self.overrides, **combo}
+            specs.append(RunSpec(alg, env, seed, tuple(sorted(overrides.items())), tuple(sorted(combo.items()))))
+        return specs
+
+
+def load_grid_file(path: Path) -> Grid:
+    """Read a YAML grid: ``algs``, ``envs``, ``seeds`` ("0-9" or a list), optional
+    ``overrides: {key: value}`` and ``grid: {key: [v1, v2, ...]}``."""
+    try:
+        data = yaml.safe_load(Path(path).read_text()) or {}
+    except (OSError, yaml.YAMLError) as err:
+        raise SweepError(f"cannot read grid file {path}: {err}") from err
+    unknown = set(data) - {"algs", "envs", "seeds", "overrides", "grid"}
+    if unknown:
+        raise SweepError(f"grid file {path}: unknown keys {sorted(unknown)} (valid: algs, envs, seeds, overrides, grid)")
+    grid = data.get("grid") or {}
+    if not all(isinstance(v, list) and v for v in grid.values()):
+        raise SweepError(f"grid file {path}: every `grid` entry must be a non-empty list of values")
+    return Grid(_as_list(data.get("algs")), _as_list(data.get("envs")), parse_seeds(data.get("seeds", "0")),
+                dict(data.get("overrides") or {}), dict(grid))
+
+
+def _as_list(value: Any) -> list[str]:
+    """``"qmix"`` or ``[qmix, vdn]`` (YAML) -> a list of names."""
+    return [value] if isinstance(value, str) else list(value or [])
+
+
+def expected_config(spec: RunSpec, config_dir: Path = CONFIG_DIR) -> dict[str, Any]:
+    """The full config ``main.py`` builds for this spec (raises ConfigError for a bad spec)."""
+    return build_config(spec.alg, spec.env, [f"seed={spec.seed}", *spec.override_items()], config_dir)
+
+
+def configs_agree(expected: dict[str, Any], recorded: dict[str, Any]) -> bool:
+    """True when the two configs agree on every key both have, EXECUTION_KEYS aside."""
+    shared = (set(expected) & set(recorded)) - EXECUTION_KEYS
+    return all(expected[k] == recorded[k] for k in shared)
+
+
+def completed_records(results: Path) -> list[tuple[Path, dict[str, Any]]]:
+    """(run dir, recorded config) of every COMPLETED sacred run under ``results/sacred``."""
+    records = []
+    for run_json in sorted(Path(results).glob("sacred/*/*/*/run.json")):
+        try:
+            if json.loads(run_json.read_text()).get("status") != "COMPLETED":
+                continue
+            config = json.loads((run_json.parent / "config.json").read_text())
+        except (OSError, json.JSONDecodeError):
+            continue  # a record being written, or a broken one: not a completed run
+        records.append((run_json.parent, config))
+    return records
+
+
+def find_completed(specs: Iterable[RunSpec], configs: dict[str, dict[str, Any]]) -> dict[str, Path]:
+    """``{spec.key: run dir}`` for the specs with a completed record; ``configs`` maps each
+    spec key to its expected config (whose ``local_results_path`` says where to look)."""
+    by_results: dict[str, list[tuple[Path, dict[str, Any]]]] = {}
+    done = {}
+    for spec in specs:
+        expected = configs[spec.key]
+        root = expected["local_results_path"]
+        if root not in by_results:
+            by_results[root] = completed_records(Path(root))
+        for run_dir, recorded in by_results[root]:
+            if configs_agree(expected, recorded):
+                done[spec.key] = run_dir
+                break
+    return done
+
+
+@dataclass
+class Attempt:
+    """The books of one spec: tries so far, the last error, and the duration of a success."""
+
+    spec: RunSpec
+    tries: int = 0
+    error: str = ""
+    seconds: float | None = None
+    started: float | None = None
+
+
+class RetryBook:
+    """Which specs are pending, running, done or failed; a failure goes back to pending until
+    the spec has been tried ``1 + max_retries`` times (or at once, for a non-retryable one)."""
+
+    def __init__(self, specs: Iterable[RunSpec], max_retries: int, skipped: Iterable[str] = ()):
+        self.max_retries = max_retries
+        self.skipped = set(skipped)
+        self.attempts = {s.key: Attempt(s) for s in specs if s.key not in self.skipped}
+        self.pending = list(self.attempts)
+        self.running: set[str] = set()
+        self.done: list[str] = []
+        self.failed: list[str] = []
+
+    def start_next(self, now: float | None = None) -> RunSpec | None:
+        """Take the next pending spec (None when there is none) and count a try."""
+        if not self.pending:
+            return None
+        key = self.pending.pop(0)
+        attempt = self.attempts[key]
+        attempt.tries += 1
+        attempt.started = time.time() if now is None else now
+        self.running.add(key)
+        return attempt.spec
+
+    def succeed(self, key: str, now: float | None = None) -> None:
+        """Record a completed try and its duration."""
+        attempt = self.attempts[key]
+        self.running.discard(key)
+        attempt.seconds = (time.time() if now is None else now) - (attempt.started or 0.0)
+        attempt.error = ""
+        self.done.append(key)
+
+    def fail(self, key: str, error: str, retryable: bool = True) -> bool:
+        """Record a failed try; True when the spec goes back to pending for another try."""
+        attempt = self.attempts[key]
+        self.running.discard(key)
+        attempt.error = error
+        if retryable and attempt.tries <= self.max_retries:
+            self.pending.append(key)
+            return True
+        self.failed.append(key)
+        return False
+
+    @property
+    def finished(self) -> bool:
+        """Nothing pending and nothing running."""
+        return not self.pending and not self.running
+
+    def eta_seconds(self, parallel: int) -> float | None:
+        """Seconds left: mean duration of this sweep's successes x runs left / parallel runs
+        (None before the first success)."""
+        durations = [self.attempts[k].seconds for k in self.done]
+        if not durations:
+            return None
+        left = len(self.pending) + len(self.running)
+        return sum(durations) / len(durations) * left / max(1, parallel)
+
+    def progress(self, parallel: int) -> str:
+        """One console line: done / running / failed / pending and the ETA."""
+        eta = self.eta_seconds(parallel)
+        eta_text = "?" if eta is None else _duration(eta)
+        total = len(self.attempts)
+        return (f"{len(self.done)}/{total} done, {len(self.running)} running, {len(self.failed)} failed, "
+                f"{len(self.pending)} pending ({len(self.skipped)} skipped as completed) | ETA {eta_text}")
+
+
+def _duration(seconds: float) -> str:
+    """``1h05m`` or ``4m09s``."""
+    minutes, secs = divmod(int(round(seconds)), 60)
+    hours, minutes = divmod(minutes, 60)
+    return f"{hours}h{minutes:02d}m" if hours else f"{minutes}m{secs:02d}s"

@@ -1,0 +1,205 @@
+"""SMAXEnv: the batched training interface, its info flags, reward scale and configs."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from envs import REGISTRY
+from envs.smax import SCENARIOS
+from envs.smax.heuristic_enemy import HeuristicPolicy
+from envs.smax.smax_env import SMAXEnv
+
+CONFIG_DIR = Path(__file__).resolve().parents[3] / "config" / "envs"
+STOP = 4
+
+
+def stop_actions(env: SMAXEnv) -> np.ndarray:
+    return np.full((env.batch_size, env.n_agents), STOP)
+
+
+def random_actions(env: SMAXEnv, rng: np.random.Generator) -> np.ndarray:
+    return (rng.random((env.batch_size, env.n_agents, env.n_actions)) * env.get_avail_actions()).argmax(-1)
+
+
+def test_interface_shapes_and_dtypes():
+    env = REGISTRY["smax"](batch_size=4, map_name="3m")
+    env.reset(0)
+    info = env.get_env_info()
+    assert {k: info[k] for k in ("n_agents", "n_actions", "obs_shape", "state_shape", "episode_limit")} == {
+        "n_agents": 3, "n_actions": 8, "obs_shape": 75, "state_shape": 72, "episode_limit": 101}
+    assert info["action_names"] == ["north", "east", "south", "west", "stop", "attack-0", "attack-1", "attack-2"]
+    assert info["unit_type_names"] == ["marine", "marauder", "stalker", "zealot", "zergling", "hydralisk"]
+    assert info["agent_unit_types"] == ["marine"] * 3
+    obs, state, avail = env.get_obs(), env.get_state(), env.get_avail_actions()
+    assert obs.shape == (4, 3, 75) and obs.dtype == np.float32
+    assert state.shape == (4, 72) and state.dtype == np.float32
+    assert avail.shape == (4, 3, 8) and avail.dtype == np.uint8
+    np.testing.assert_array_equal(avail[:, :, :5], 1)
+    np.testing.assert_array_equal(avail[:, :, 5:], 0)
+    reward, terminated, info = env.step(stop_actions(env))
+    assert reward.shape == (4,) and reward.dtype == np.float32
+    assert terminated.shape == (4,) and terminated.dtype == bool
+    assert set(info) == {"won", "truncated"}
+    assert all(isinstance(v, np.ndarray) and v.shape == (4,) and v.dtype == bool for v in info.values())
+
+
+def test_env_info_of_an_asymmetric_map():
+    info = SMAXEnv(batch_size=1, map_name="3s5z_vs_3s6z").get_env_info()
+    assert (info["n_agents"], info["n_actions"], info["obs_shape"], info["state_shape"]) == (8, 14, 218, 204)
+    assert info["agent_unit_types"] == ["stalker"] * 3 + ["zealot"] * 5
+    assert SMAXEnv(batch_size=1, map_name="smacv2_5_units").get_env_info()["agent_unit_types"] == ["random"] * 5
+
+
+def test_reward_is_the_scaled_ally_reward():
+    rewards = {}
+    for scale in (1.0, 10.0):
+        env = SMAXEnv(batch_size=16, reward_scale=scale)
+        env.reset(5)
+        rng = np.random.default_rng(0)
+        total = np.zeros(16)
+        for _ in range(101):
+            r, terminated, _ = env.step(random_actions(env, rng))
+            total += r
+            if terminated.all():
+                break
+        rewards[scale] = total
+    assert rewards[1.0].max() > 0
+    np.testing.assert_allclose(rewards[10.0], 10 * rewards[1.0], rtol=1e-5)
+
+
+def run_heuristic_allies(env: SMAXEnv, seed: int):
+    allies = HeuristicPolicy(env.world, team=0)
+    ps = allies.initial_state(env.batch_size)
+    env.reset(seed)
+    rng = np.random.default_rng(seed)
+    last_reward = np.zeros(env.batch_size)
+    lengths = np.zeros(env.batch_size, dtype=int)
+    ended = np.zeros(env.batch_size, dtype=bool)
+    while not ended.all():
+        actions, ps = allies(env.get_obs(), ps, rng)
+        avail = env.get_avail_actions()
+        actions = np.where(np.take_along_axis(avail, actions[..., None], -1)[..., 0] == 1, actions, STOP)
+        reward, terminated, info = env.step(actions)
+        last_reward = np.where(ended, last_reward, reward)
+        lengths += ~ended
+        ended |= terminated
+    return last_reward, lengths, info
+
+
+def test_won_is_the_terminal_reward_of_at_least_one():
+    env = SMAXEnv(batch_size=64, reward_scale=1.0)
+    last_reward, _, info = run_heuristic_allies(env, seed=3)
+    np.testing.assert_array_equal(info["won"], last_reward >= 1.0)
+    assert 0 < info["won"].sum() < 64
+    snapshot = env.get_state_snapshot()
+    enemies_dead = ~snapshot.unit_alive[:, 3:].any(axis=1)
+    allies_alive = snapshot.unit_alive[:, :3].any(axis=1)
+    np.testing.assert_array_equal(info["won"], enemies_dead & allies_alive)
+    assert not info["truncated"].any()
+
+
+def test_time_limit_truncates():
+    env = SMAXEnv(batch_size=3, max_steps=5)
+    env.reset(0)
+    assert env.episode_limit == 6
+    for t in range(1, 7):
+        _, terminated, info = env.step(stop_actions(env))
+        assert terminated.all() == (t == 6)
+    assert info["truncated"].all() and not info["won"].any()
+
+
+def test_ended_episodes_stay_ended():
+    env = SMAXEnv(batch_size=8, max_steps=3)
+    env.reset(1)
+    for _ in range(4):
+        env.step(stop_actions(env))
+    snapshot = env.get_state_snapshot()
+    bogus = np.full((8, 3), 99)  # ignored and not validated once ended
+    reward, terminated, info = env.step(bogus)
+    assert terminated.all() and info["truncated"].all() and not reward.any()
+    np.testing.assert_array_equal(env.get_state_snapshot().unit_positions, snapshot.unit_positions)
+    np.testing.assert_array_equal(env.get_state_snapshot().step, snapshot.step)
+
+
+def test_ended_envs_are_masked_while_others_run():
+    env = SMAXEnv(batch_size=32)
+    last_reward, lengths, info = run_heuristic_allies(env, seed=11)
+    assert lengths.min() < lengths.max()  # episodes of different lengths in one batch
+    np.testing.assert_array_equal(env.get_state_snapshot().step, lengths)
+
+
+def test_invalid_actions_name_env_agent_and_action():
+    env = SMAXEnv(batch_size=2)
+    env.reset(0)
+    actions = stop_actions(env)
+    actions[1, 2] = 5  # attack an enemy out of range
+    with pytest.raises(ValueError, match=r"env 1, agent 2: action 5 is not available \(available: \[0, 1, 2, 3, 4\]\)"):
+        env.step(actions)
+    actions[1, 2] = 8
+    with pytest.raises(ValueError, match="env 1, agent 2: action 8 is out of range"):
+        env.step(actions)
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.full((2, 4), STOP))
+    with pytest.raises(ValueError, match="integers"):
+        env.step(np.full((2, 3), 4.5))
+
+
+def test_dead_agents_may_only_stop_and_see_zeros():
+    env = SMAXEnv(batch_size=64)
+    run_heuristic_allies(env, seed=2)
+    dead = ~env.get_state_snapshot().unit_alive[:, :3]
+    assert dead.any()
+    avail = env.get_avail_actions()
+    np.testing.assert_array_equal(avail[dead], np.eye(8, dtype=np.uint8)[[STOP] * int(dead.sum())])
+    assert not env.get_obs()[dead].any()
+
+
+def test_unknown_env_arg_names_the_key_and_valid_keys():
+    with pytest.raises(TypeError, match=r"unknown env_args \['num_agents_per_team'\].*map_name.*max_steps"):
+        SMAXEnv(batch_size=1, num_agents_per_team=3)
+    with pytest.raises(ValueError, match="unknown SMAX map"):
+        SMAXEnv(batch_size=1, map_name="corridor")
+
+
+def test_seeded_episodes_reproduce_and_do_not_depend_on_the_batch():
+    big = SMAXEnv(batch_size=6)
+    small = SMAXEnv(batch_size=2)
+    big.reset(9)
+    small.reset(9)
+    for _ in range(10):
+        big.step(stop_actions(big))
+        small.step(stop_actions(small))
+    np.testing.assert_allclose(big.get_state()[:2], small.get_state(), atol=1e-6)
+    again = SMAXEnv(batch_size=6)
+    again.reset(9)
+    for _ in range(10):
+        again.step(stop_actions(again))
+    np.testing.assert_array_equal(big.get_state(), again.get_state())
+    again.reset(10)
+    assert not np.array_equal(again.get_state(), SMAXEnv(batch_size=6).get_state())
+
+
+def test_render_returns_an_rgb_frame():
+    env = SMAXEnv(batch_size=2)
+    env.reset(0)
+    frame = env.render(1)
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
+    assert frame.std() > 0
+
+
+@pytest.mark.parametrize("path", sorted(CONFIG_DIR.glob("smax*.yaml")), ids=lambda p: p.name)
+def test_env_configs_build(path):
+    config = yaml.safe_load(path.read_text())
+    assert config["env"] == "smax"
+    expected_map = "3m" if path.stem == "smax" else path.stem[len("smax_"):]
+    assert config["env_args"]["map_name"] == expected_map
+    env = REGISTRY["smax"](batch_size=2, **config["env_args"])
+    assert env.world.map_name == expected_map
+
+
+def test_every_map_has_a_config():
+    names = {p.stem for p in CONFIG_DIR.glob("smax_*.yaml")}
+    assert names == {f"smax_{m}" for m in SCENARIOS}

@@ -1,0 +1,60 @@
+"""LDSA end to end through the command line entry point, on tiny budgets."""
+import functools
+import json
+from pathlib import Path
+
+import pytest
+
+import main as main_module
+from envs import REGISTRY as env_registry
+from main import main
+from utils.config import CONFIG_DIR, build_config
+
+TINY = ["t_max=300", "test_interval=150", "test_nepisode=4", "batch_size_run=2", "train_every=50", "batch_size=4",
+        "buffer_size=20", "save_model=False", "use_tensorboard=False", "learner_log_interval=0",
+        "rnn_hidden_dim=16", "subtask_dim=8", "mixing_embed_dim=8", "hypernet_embed=16"]
+LDSA_STATS = ("loss", "td_loss", "subtask_diversity", "selection_stability", "subtask_max_share", "test_return_mean")
+
+
+def finished_metrics(results: Path, label: str, alg: str) -> dict:
+    (run_dir,) = (p for p in (results / "sacred" / label / alg).iterdir() if p.name.isdigit())
+    assert json.loads((run_dir / "run.json").read_text())["status"] == "COMPLETED"
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    for key in LDSA_STATS:
+        assert key in metrics, key
+        assert all(v == v for v in metrics[key]["values"]), key  # no NaN
+    assert metrics["test_return_mean"]["steps"][-1] >= 300
+    assert all(0.25 <= v <= 1.0 for v in metrics["subtask_max_share"]["values"])  # 4 subtasks
+    # the option analytics of every test phase see all 4 subtasks, used or not; shares sum to 1
+    usage = [metrics[f"test_option_usage_agent0_option{k}"]["values"][-1] for k in range(4)]
+    assert sum(usage) == pytest.approx(1.0)
+    return metrics
+
+
+@pytest.mark.slow
+def test_ldsa_trains_on_the_counting_env(tmp_path, monkeypatch, counting_env_cls):
+    config_dir = tmp_path / "config"
+    (config_dir / "envs").mkdir(parents=True)
+    (config_dir / "default.yaml").symlink_to(CONFIG_DIR / "default.yaml")
+    (config_dir / "algs").symlink_to(CONFIG_DIR / "algs")
+    (config_dir / "envs" / "counting.yaml").write_text("env: counting\nenv_args: {}\n")
+    monkeypatch.setattr(main_module, "build_config", functools.partial(build_config, config_dir=config_dir))
+    monkeypatch.setitem(env_registry, "counting",
+                        lambda batch_size, **kw: counting_env_cls(batch_size, [5] * batch_size, [True] * batch_size))
+    results = tmp_path / "results"
+    for alg in ("ldsa", "ldsa_pymarl"):
+        overrides = TINY if alg == "ldsa" else [*TINY, "batch_size_run=1"]
+        assert main([f"--config={alg}", "--env-config=counting", "with", *overrides, f"local_results_path={results}"]) == 0
+        metrics = finished_metrics(results, "counting", alg)
+        # 2 agents earn 1 per step for action 1 over 5 steps: a test return can only lie in [0, 10]
+        assert all(0 <= v <= 10 for v in metrics["test_return_mean"]["values"])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("env_config, label", [("mpe_spread", "mpe_spread"), ("smax_3m", "smax_3m")])
+def test_ldsa_trains_on_a_paper_env(tmp_path, env_config, label):
+    if not (CONFIG_DIR / "envs" / f"{env_config}.yaml").is_file():
+        pytest.skip(f"config/envs/{env_config}.yaml is not written yet")
+    results = tmp_path / "results"
+    assert main(["--config=ldsa", f"--env-config={env_config}", "with", *TINY, f"local_results_path={results}"]) == 0
+    finished_metrics(results, label, "ldsa")

@@ -1,0 +1,100 @@
+"""End to end through the command line entry point: train, record, checkpoint, evaluate."""
+import json
+from pathlib import Path
+
+import pytest
+
+from main import main
+
+TINY = ["t_max=400", "test_interval=200", "test_nepisode=4", "batch_size_run=4", "train_every=50",
+        "batch_size=4", "buffer_size=40", "log_interval=200", "runner_log_interval=100",
+        "learner_log_interval=100", "save_model_interval=200", "rnn_hidden_dim=16",
+        "mixing_embed_dim=8", "hypernet_embed=16"]
+
+
+def sacred_runs(results: Path) -> list[Path]:
+    return sorted(p for p in (results / "sacred").glob("*/*/*") if p.name.isdigit())
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("alg", ["qmix", "vdn"])
+def test_train_writes_sacred_tensorboard_checkpoint_then_evaluate(tmp_path, alg):
+    results = tmp_path / "results"
+    assert main([f"--config={alg}", "--env-config=mpe_spread", "with", *TINY, f"local_results_path={results}"]) == 0
+
+    (run_dir,) = sacred_runs(results)
+    assert run_dir.parent == results / "sacred" / "mpe_spread" / alg
+    run = json.loads((run_dir / "run.json").read_text())
+    assert run["status"] == "COMPLETED"
+    config = json.loads((run_dir / "config.json").read_text())
+    assert config["t_max"] == 400 and config["mixer"] == alg
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    for key in ("return_mean", "test_return_mean", "loss", "td_error_abs", "q_taken_mean", "target_mean",
+                "grad_norm", "epsilon", "ep_length_mean"):
+        assert key in metrics, key
+    info = json.loads((run_dir / "info.json").read_text())
+    assert "env_steps_per_s" not in metrics and info["timing"]["env_steps_per_s"]
+    assert metrics["test_return_mean"]["steps"][-1] >= 400
+    assert all(v == v for v in metrics["loss"]["values"])  # no NaN
+    assert "t_env" in (run_dir / "cout.txt").read_text()
+
+    (tb_dir,) = (results / "tb_logs").iterdir()
+    assert any(f.name.startswith("events.out.tfevents") for f in tb_dir.iterdir())
+    (model_dir,) = (results / "models").iterdir()
+    steps = sorted(int(p.name) for p in model_dir.iterdir())
+    assert steps[0] >= 200 and steps[-1] >= 400
+    assert (model_dir / str(steps[-1]) / "learner.pt").is_file()
+
+    assert main([f"--config={alg}", "--env-config=mpe_spread", "with", *TINY, f"local_results_path={results}",
+                 "evaluate=True", f"checkpoint_path={model_dir}"]) == 0
+    eval_dir = sacred_runs(results)[-1]
+    eval_metrics = json.loads((eval_dir / "metrics.json").read_text())
+    assert eval_metrics["test_return_mean"]["steps"] == [steps[-1]]
+    assert "loss" not in eval_metrics
+
+
+def test_bad_config_exits_before_anything_runs(tmp_path, capsys):
+    results = tmp_path / "results"
+    assert main(["--config=qmix", "--env-config=mpe_spread", "with", "lerning_rate=0.1", f"local_results_path={results}"]) == 2
+    assert "unknown config key 'lerning_rate'" in capsys.readouterr().err
+    assert main(["--config=qmix", "--env-config=mpe_spred"]) == 2
+    assert "envs/mpe_spred.yaml" in capsys.readouterr().err
+    assert main(["--config=qmix", "--env-config=mpe_spread", "with", "mixer=qmx", f"local_results_path={results}"]) == 2
+    err = capsys.readouterr().err
+    assert "config key 'mixer': unknown value 'qmx' (valid: " in err and "qmix, vdn" in err
+    assert main(["--config=qmix", "--env-config=mpe_spread", "with", "env_args.n_agnts=3", f"local_results_path={results}"]) == 2
+    assert "n_agnts" in capsys.readouterr().err
+    assert not results.exists()
+
+
+def test_missing_checkpoint_exits_before_anything_runs(tmp_path, capsys):
+    results = tmp_path / "results"
+    missing = tmp_path / "no_such_run"
+    for key in ("checkpoint_path", "resume"):
+        assert main(["--config=qmix", "--env-config=mpe_spread", "with", *TINY, f"local_results_path={results}",
+                     "evaluate=True", f"{key}={missing}"]) == 2
+        assert str(missing) in capsys.readouterr().err
+    assert not results.exists()
+
+
+@pytest.mark.slow
+def test_qmix_trains_on_smax_3m_and_logs_win_rate(tmp_path):
+    results = tmp_path / "results"
+    assert main(["--config=qmix", "--env-config=smax_3m", "with", *TINY, "use_tensorboard=False",
+                 "save_model=False", f"local_results_path={results}"]) == 0
+    (run_dir,) = sacred_runs(results)
+    assert run_dir.parent == results / "sacred" / "smax_3m" / "qmix"
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    assert 0.0 <= metrics["test_won_mean"]["values"][-1] <= 1.0
+    assert "won_mean" in metrics and "loss" in metrics
+
+
+def test_buffer_that_cannot_fit_is_refused_before_allocating(tmp_path, capsys, monkeypatch):
+    import utils.memory
+
+    monkeypatch.setattr(utils.memory, "available_memory_bytes", lambda: 50 * 2**20)
+    results = tmp_path / "results"
+    assert main(["--config=qmix", "--env-config=smax_3m", "with", "buffer_size=3000", f"local_results_path={results}"]) == 2
+    err = capsys.readouterr().err
+    assert "config key 'buffer_size': 3000 episodes need" in err and "use buffer_size <=" in err
+    assert not results.exists()

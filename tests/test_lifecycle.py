@@ -1,0 +1,149 @@
+"""Run lifecycle: determinism, exact resume after SIGKILL, atomic checkpoints, bad inputs."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+
+from main import main
+from utils.checkpoint import find_checkpoint, write_checkpoint_dir
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+TINY = ["test_interval=200", "test_nepisode=4", "batch_size_run=4", "train_every=50", "batch_size=4",
+        "buffer_size=40", "log_interval=200", "runner_log_interval=100", "learner_log_interval=100",
+        "rnn_hidden_dim=16", "mixing_embed_dim=8", "hypernet_embed=16", "use_tensorboard=False",
+        "save_model_interval=400", "keep_checkpoints=0", "torch_threads=1"]
+
+
+def metrics_of(results: Path) -> list[dict]:
+    """Each sacred run's metrics.json without its wall-clock ``timestamps``: {key: {steps, values}}."""
+    runs = sorted((p for p in (results / "sacred").glob("*/*/*") if p.name.isdigit()), key=lambda p: int(p.name))
+    return [{key: {"steps": record["steps"], "values": record["values"]}
+             for key, record in json.loads((run / "metrics.json").read_text()).items()}
+            for run in runs if (run / "metrics.json").is_file()]
+
+
+def after(metrics: dict, step: int) -> dict:
+    """Every metric's (steps, values) strictly after env step ``step``."""
+    out = {}
+    for key, record in metrics.items():
+        pairs = [(s, v) for s, v in zip(record["steps"], record["values"]) if s > step]
+        if pairs:
+            out[key] = pairs
+    return out
+
+
+@pytest.mark.slow
+def test_same_seed_gives_identical_metrics(tmp_path):
+    for name in ("a", "b"):
+        assert main(["--config=qmix", "--env-config=mpe_spread", "with", *TINY, "t_max=600", "seed=3",
+                     f"local_results_path={tmp_path / name}"]) == 0
+    (first,), (second,) = metrics_of(tmp_path / "a"), metrics_of(tmp_path / "b")
+    assert first == second
+    assert "loss" in first and len(first["test_return_mean"]["values"]) >= 3
+
+
+@pytest.mark.slow
+def test_resume_after_sigkill_continues_bit_for_bit(tmp_path):
+    args = ["--config=qmix", "--env-config=mpe_spread", "with", *TINY, "t_max=2000", "seed=5"]
+    assert main([*args, f"local_results_path={tmp_path / 'a'}"]) == 0
+    (straight,) = metrics_of(tmp_path / "a")
+
+    results_b = tmp_path / "b"
+    proc = subprocess.Popen([sys.executable, str(SRC / "main.py"), *args, f"local_results_path={results_b}"],
+                            cwd=SRC.parent, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 300
+    checkpoint = None
+    while time.time() < deadline and checkpoint is None:
+        done = sorted(int(p.name) for p in results_b.glob("models/*/*") if p.name.isdigit())
+        mid = [s for s in done if s >= 800]
+        if mid:
+            checkpoint = next(results_b.glob(f"models/*/{mid[0]}"))
+        time.sleep(0.02)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert checkpoint is not None, "run B never wrote a checkpoint"
+    run_b = json.loads(next(results_b.glob("sacred/*/*/1/run.json")).read_text())
+    assert run_b["status"] in ("RUNNING", "COMPLETED")
+
+    assert main([*args, f"local_results_path={results_b}", f"resume={checkpoint}"]) == 0
+    resumed = metrics_of(results_b)[-1]
+    step = int(checkpoint.name)
+    assert after(resumed, step) == after(straight, step)
+    assert after(straight, step)["test_return_mean"]
+
+
+def test_killed_checkpoint_write_leaves_the_previous_one(tmp_path):
+    models = tmp_path / "models" / "run"
+
+    def good(directory: Path) -> None:
+        (directory / "learner.pt").write_bytes(b"complete")
+
+    def killed(directory: Path) -> None:
+        (directory / "learner.pt").write_bytes(b"parti")
+        raise KeyboardInterrupt  # the process dies here, mid-write
+
+    write_checkpoint_dir(models, 100, good, keep=3)
+    with pytest.raises(KeyboardInterrupt):
+        write_checkpoint_dir(models, 200, killed, keep=3)
+    assert find_checkpoint(models) == models / "100"
+    assert (models / "100" / "learner.pt").read_bytes() == b"complete"
+    assert not (models / "200").exists()
+
+
+def test_keep_newest_checkpoints(tmp_path):
+    for t in (10, 20, 30, 40):
+        write_checkpoint_dir(tmp_path, t, lambda d: (d / "learner.pt").write_bytes(b"x"), keep=2)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["30", "40"]
+
+
+@pytest.mark.slow
+def test_checkpoint_bad_inputs(tmp_path, capsys):
+    results = tmp_path / "results"
+    base = ["--config=qmix", "--env-config=mpe_spread", "with", *TINY, f"local_results_path={results}"]
+    assert main([*base, "t_max=400"]) == 0
+    models = next((results / "models").iterdir())
+    final = find_checkpoint(models)
+    capsys.readouterr()
+
+    assert main([*base, "t_max=400", f"resume={models}"]) == 2
+    assert "the run is finished" in capsys.readouterr().err
+
+    assert main([*base, "t_max=800", "lr=0.5", f"resume={models}"]) == 2
+    assert "'lr' (0.001 in the checkpoint, 0.5 now)" in capsys.readouterr().err
+
+    assert main([*base, "t_max=400", "rnn_hidden_dim=32", "evaluate=True", f"checkpoint_path={models}"]) == 1
+    assert "tensor 'agent.fc1.weight' has shape (16, " in capsys.readouterr().err
+
+    learner_file = final / "learner.pt"
+    learner_file.write_bytes(learner_file.read_bytes()[:200])
+    assert main([*base, "t_max=800", f"resume={models}"]) == 1
+    err = capsys.readouterr().err
+    assert "cannot read checkpoint" in err and str(learner_file) in err
+
+
+def test_nonfinite_loss_stops_or_skips(tmp_path):
+    from learners.utils import NonFiniteLossError, check_update
+    from tests_support import make_args
+
+    args = make_args()
+    with pytest.raises(NonFiniteLossError, match="loss term 'loss_omega' is not finite at t_env 7"):
+        check_update({"loss": torch.tensor(1.0), "loss_omega": torch.tensor(float("nan"))}, 0.0, 7, args)
+    assert check_update({"loss": torch.tensor(float("inf"))}, 0.0, 7, make_args(skip_nonfinite_updates=True)) is False
+    assert check_update({"loss": torch.tensor(1.0)}, 1e9, 7, args) is True
+
+
+def test_nonfinite_observation_is_an_error():
+    import numpy as np
+
+    from runners.episode_runner import check_finite
+
+    obs = np.zeros((2, 3, 4))
+    obs[1, 2, 0] = np.nan
+    with pytest.raises(ValueError, match="env 1, agent 2: non-finite observation at step 5"):
+        check_finite(obs, np.zeros((2, 6)), 5)

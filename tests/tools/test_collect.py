@@ -1,0 +1,91 @@
+"""collect.py on a fixture results tree with known numbers."""
+import csv
+import json
+
+import pytest
+
+from tools.collect import main
+
+SMAX_ARGS = {"map_name": "3m", "reward_scale": 10.0}
+
+
+def write_run(results, run_id, name, env, seed, returns, won=None, status="COMPLETED", env_args=None,
+              start="2026-01-01T00:00:00", **config):
+    """One sacred record: test_return_mean (and test_won_mean) logged at 100, 200, ..."""
+    env_args = env_args if env_args is not None else {}
+    label = f"{env}_{env_args['map_name']}" if "map_name" in env_args else env
+    run_dir = results / "sacred" / label / name / str(run_id)
+    run_dir.mkdir(parents=True)
+    steps = [100 * (i + 1) for i in range(len(returns))]
+    metrics = {"test_return_mean": {"steps": steps, "values": returns, "timestamps": [""] * len(steps)}}
+    if won is not None:
+        metrics["test_won_mean"] = {"steps": steps, "values": won, "timestamps": [""] * len(steps)}
+    full = {"name": name, "env": env, "env_args": env_args, "seed": seed, "t_max": 300, "evaluate": False,
+            "local_results_path": str(results), **config}
+    (run_dir / "config.json").write_text(json.dumps(full))
+    (run_dir / "metrics.json").write_text(json.dumps(metrics))
+    (run_dir / "run.json").write_text(json.dumps({"status": status, "start_time": start}))
+    (run_dir / "info.json").write_text("{}")
+
+
+@pytest.fixture
+def results(tmp_path):
+    results = tmp_path / "results"
+    for seed, final in enumerate([1.0, 2.0, 3.0, 4.0, 5.0]):  # final returns 1..5: median 3, p25 2, p75 4
+        write_run(results, seed + 1, "qmix", "smax", seed, [0.0, 0.5, final], won=[0.0, 0.0, final / 10],
+                  env_args=SMAX_ARGS)
+    write_run(results, 6, "qmix", "smax", 0, [9.0, 9.0, 9.0], status="FAILED", env_args=SMAX_ARGS)
+    write_run(results, 7, "qmix", "smax", 1, [0.0, 0.0, 0.0], env_args=SMAX_ARGS, evaluate=True)
+    for seed in (0, 1):
+        write_run(results, seed + 1, "vdn", "mpe_spread", seed, [-50.0, -30.0 - seed * 10])
+    # The figure 6c ablation: one diomix group whose beta_lambda differs; seed 0 of beta 0 twice.
+    write_run(results, 1, "diomix", "smax", 0, [0.0, 1.0], env_args=SMAX_ARGS, beta_lambda=0.0)
+    write_run(results, 2, "diomix", "smax", 0, [0.0, 7.0], env_args=SMAX_ARGS, beta_lambda=0.0, start="2026-02-01")
+    write_run(results, 3, "diomix", "smax", 0, [0.0, 2.0], env_args=SMAX_ARGS, beta_lambda=0.01)
+    return results
+
+
+def read(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_tidy_csv_and_summary(results, tmp_path, capsys):
+    out = tmp_path / "collected"
+    assert main(["--results", str(results), "--out", str(out)]) == 0
+    rows = read(out / "runs.csv")
+    assert list(rows[0])[:8] == ["alg", "env", "map", "seed", "t_env", "metric", "value", "run"]
+    assert list(rows[0])[8:] == ["beta_lambda"]  # the only key that differs within an (alg, env, map)
+    qmix = [r for r in rows if r["alg"] == "qmix"]
+    assert len(qmix) == 5 * 3 * 2  # 5 completed seeds x 3 steps x 2 metrics; failed and evaluate runs left out
+    assert {(r["env"], r["map"]) for r in qmix} == {("smax", "3m")}
+    assert {(r["env"], r["map"]) for r in rows if r["alg"] == "vdn"} == {("mpe_spread", "")}
+    first = next(r for r in qmix if r["seed"] == "2" and r["metric"] == "test_return_mean" and r["t_env"] == "300")
+    assert float(first["value"]) == 3.0 and first["run"] == "smax_3m/qmix/3"
+
+    summary = {(r["alg"], r["beta_lambda"]): r for r in read(out / "summary.csv")}
+    q = summary[("qmix", "")]
+    assert q["seeds"] == "5" and q["t_env"] == "300"
+    assert [float(q[f"test_return_{s}"]) for s in ("median", "p25", "p75")] == [3.0, 2.0, 4.0]
+    assert [float(q[f"test_won_{s}"]) for s in ("median", "p25", "p75")] == pytest.approx([0.3, 0.2, 0.4])
+    v = summary[("vdn", "")]
+    assert float(v["test_return_median"]) == -35.0 and float(v["test_return_p25"]) == -37.5
+    assert v["test_won_median"] == ""  # MPE logs no win rate
+    # The newer of the two beta_lambda=0 seed-0 records replaces the older one.
+    assert float(summary[("diomix", "0.0")]["test_return_median"]) == 7.0
+    assert float(summary[("diomix", "0.01")]["test_return_median"]) == 2.0
+    printed = capsys.readouterr().out
+    assert "test_return_median" in printed and "3.000" in printed and "runs.csv" in printed
+
+
+def test_keys_adds_columns_and_default_out(results):
+    assert main(["--results", str(results), "--keys", "t_max,env_args.reward_scale"]) == 0
+    rows = read(results / "collected" / "runs.csv")
+    assert list(rows[0])[8:] == ["beta_lambda", "env_args.reward_scale", "t_max"]
+    assert {r["env_args.reward_scale"] for r in rows if r["alg"] == "qmix"} == {"10.0"}
+    assert {r["t_max"] for r in rows} == {"300"}
+
+
+def test_no_runs_is_an_error(tmp_path, capsys):
+    assert main(["--results", str(tmp_path)]) == 1
+    assert "no completed runs" in capsys.readouterr().err

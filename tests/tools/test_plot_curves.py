@@ -1,0 +1,69 @@
+"""plot_curves.py on a fixture runs.csv: the median/percentile band and non-empty images."""
+import csv
+
+import numpy as np
+import pytest
+
+from tools.plot_curves import band, main, read_curves
+
+COLUMNS = ["alg", "env", "map", "seed", "t_env", "metric", "value", "run", "beta_lambda"]
+
+
+@pytest.fixture
+def runs_csv(tmp_path):
+    rows = []
+    for env, map_name in (("smax", "3m"), ("mpe_spread", "")):
+        for alg in ("qmix", "diomix"):
+            for beta in ("0.0", "0.01"):
+                for seed in range(3):
+                    run = f"{env}/{alg}/{beta}/{seed}"
+                    for t in (0, 100, 200):
+                        rows.append({"alg": alg, "env": env, "map": map_name, "seed": seed, "t_env": t + seed,
+                                     "metric": "test_return_mean", "value": t / 100 + seed, "run": run,
+                                     "beta_lambda": beta})
+                        rows.append({**rows[-1], "metric": "loss", "value": 1.0})
+    path = tmp_path / "runs.csv"
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=COLUMNS)
+        writer.writeheader()
+        writer.writerows(rows)
+    return path
+
+
+def test_band_interpolates_on_the_common_range():
+    runs = {"a": (np.array([0.0, 10.0, 20.0]), np.array([0.0, 1.0, 2.0])),
+            "b": (np.array([5.0, 15.0]), np.array([10.0, 11.0])),
+            "c": (np.array([0.0, 20.0]), np.array([4.0, 4.0]))}
+    steps, p25, median, p75 = band(runs)
+    assert steps.tolist() == [5.0, 10.0, 15.0]
+    assert median.tolist() == [4.0, 4.0, 4.0]           # a: .5 1 1.5, b: 10 10.5 11, c: 4 4 4
+    assert p25.tolist() == pytest.approx([2.25, 2.5, 2.75])
+    assert p75.tolist() == pytest.approx([7.0, 7.25, 7.5])
+
+
+def test_read_curves_groups_by_env_and_line(runs_csv):
+    curves = read_curves(runs_csv, "test_return_mean", group_by="beta_lambda", where={"alg": "diomix"})
+    assert sorted(curves) == ["mpe_spread", "smax_3m"]
+    assert sorted(curves["smax_3m"]) == ["diomix beta_lambda=0.0", "diomix beta_lambda=0.01"]
+    steps, values = curves["smax_3m"]["diomix beta_lambda=0.0"]["smax/diomix/0.0/1"]
+    assert steps.tolist() == [1.0, 101.0, 201.0] and values.tolist() == [1.0, 2.0, 3.0]
+    with pytest.raises(ValueError, match="--keys option_value_loss"):
+        read_curves(runs_csv, "test_return_mean", group_by="option_value_loss")
+
+
+@pytest.mark.parametrize("extra", [[], ["--group-by", "beta_lambda", "--algs", "diomix"],
+                                   ["--envs", "smax_3m", "--where", "beta_lambda=0.01", "--title", "fig"]])
+def test_writes_png_and_pdf(runs_csv, tmp_path, capsys, extra):
+    out = tmp_path / "figures" / "curves"
+    assert main(["--csv", str(runs_csv), "--metric", "test_return_mean", "--out", str(out), *extra]) == 0
+    png = (tmp_path / "figures" / "curves.png").read_bytes()
+    pdf = (tmp_path / "figures" / "curves.pdf").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5000
+    assert pdf[:5] == b"%PDF-" and len(pdf) > 1000
+    assert "curves.png" in capsys.readouterr().out
+
+
+def test_unknown_env_is_an_error(runs_csv, tmp_path, capsys):
+    assert main(["--csv", str(runs_csv), "--envs", "smax_8m", "--out", str(tmp_path / "x")]) == 2
+    assert "smax_8m" in capsys.readouterr().err
+    assert not (tmp_path / "x.png").exists()

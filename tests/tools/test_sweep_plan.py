@@ -1,0 +1,125 @@
+"""The sweep planner without Ray: grid expansion, run keys, completed-run detection, retries."""
+import json
+
+import pytest
+
+from tools.sweep_plan import (Grid, RetryBook, RunSpec, SweepError, configs_agree, expected_config, find_completed,
+                              load_grid_file, parse_override_items, parse_seeds)
+
+
+def write_record(results, spec, status="COMPLETED", run_id=1, **changes):
+    """A sacred record of ``spec`` as main.py would write it (config.json = the built config)."""
+    config = {**expected_config(spec), **changes}
+    run_dir = results / "sacred" / spec.env / config["name"] / str(run_id)
+    run_dir.mkdir(parents=True)
+    (run_dir / "config.json").write_text(json.dumps(config))
+    (run_dir / "run.json").write_text(json.dumps({"status": status}))
+    return run_dir
+
+
+def test_parse_seeds():
+    assert parse_seeds("0-3") == [0, 1, 2, 3]
+    assert parse_seeds("7,0-1,1") == [0, 1, 7]
+    assert parse_seeds(4) == [4] and parse_seeds([2, 1]) == [1, 2]
+    for bad in ("3-1", "a", ""):
+        with pytest.raises(SweepError):
+            parse_seeds(bad)
+
+
+def test_grid_expands_seed_major_with_tags():
+    grid = Grid(["diomix", "qmix"], ["smax_3m"], [0, 1], {"t_max": 1000}, {"beta_lambda": [0, 0.1]})
+    specs = grid.expand()
+    assert len(specs) == 2 * 1 * 2 * 2
+    assert [s.seed for s in specs] == [0] * 4 + [1] * 4
+    first = specs[0]
+    assert (first.alg, first.env, first.tags) == ("diomix", "smax_3m", (("beta_lambda", 0),))
+    assert first.argv() == ["--config=diomix", "--env-config=smax_3m", "with", "seed=0", "beta_lambda=0", "t_max=1000"]
+    assert len({s.key for s in specs}) == len(specs)
+    with pytest.raises(SweepError, match="--seeds"):
+        Grid(["qmix"], ["mpe_spread"], [0], {"seed": 3}).expand()
+
+
+def test_run_key_is_stable_and_ignores_order_and_execution_keys():
+    a = RunSpec("qmix", "mpe_spread", 1, tuple(sorted(parse_override_items(["lr=0.001", "t_max=500"]).items())))
+    b = RunSpec("qmix", "mpe_spread", 1, (("lr", 0.001), ("t_max", 500), ("torch_threads", 1),
+                                          ("local_results_path", "/elsewhere")))
+    assert a.key == b.key and len(a.key) == 12
+    assert a.key != RunSpec("qmix", "mpe_spread", 2, a.overrides).key
+    assert a.key != RunSpec("vdn", "mpe_spread", 1, a.overrides).key
+
+
+def test_override_values_round_trip_through_main_argv():
+    spec = RunSpec("qmix", "smax_3m", 0, (("env_args.map_name", "8m"), ("lr", 1e-05), ("use_cuda", True)))
+    config = expected_config(spec)
+    assert config["env_args"]["map_name"] == "8m" and config["lr"] == 1e-05 and config["use_cuda"] is True
+
+
+def test_grid_file(tmp_path):
+    path = tmp_path / "fig6c.yaml"
+    path.write_text("algs: diomix\nenvs: [smax_3m]\nseeds: 0-2\noverrides: {t_max: 5000}\n"
+                    "grid:\n  beta_lambda: [0, 0.01]\n")
+    grid = load_grid_file(path)
+    assert (grid.algs, grid.envs, grid.seeds) == (["diomix"], ["smax_3m"], [0, 1, 2])
+    assert grid.overrides == {"t_max": 5000} and grid.grid == {"beta_lambda": [0, 0.01]}
+    assert len(grid.expand()) == 6
+    path.write_text("algs: [qmix]\nenvs: [mpe_spread]\nsede: 1\n")
+    with pytest.raises(SweepError, match="sede"):
+        load_grid_file(path)
+
+
+def test_completed_runs_are_found_by_config(tmp_path):
+    results = tmp_path / "results"
+    base = {"t_max": 500, "local_results_path": str(results)}
+    specs = Grid(["qmix"], ["mpe_spread"], [0, 1, 2], base).expand()
+    configs = {s.key: expected_config(s) for s in specs}
+    done = write_record(results, specs[0], run_id=1)
+    write_record(results, specs[1], status="FAILED", run_id=2)
+    write_record(results, specs[2], run_id=3, t_max=900)  # same seed, other budget: not this spec
+    write_record(results, specs[2], run_id=4, torch_threads=7, use_tensorboard=False)  # execution keys only
+    found = find_completed(specs, configs)
+    assert found == {specs[0].key: done, specs[2].key: results / "sacred" / "mpe_spread" / "qmix" / "4"}
+
+
+def test_configs_agree_skips_keys_one_side_lacks():
+    assert configs_agree({"lr": 0.1, "new_key": 3}, {"lr": 0.1, "old_key": 1})
+    assert not configs_agree({"lr": 0.1}, {"lr": 0.2})
+    assert configs_agree({"lr": 0.1, "local_results_path": "a"}, {"lr": 0.1, "local_results_path": "b"})
+
+
+def test_retry_bookkeeping_and_eta():
+    specs = Grid(["qmix"], ["mpe_spread"], [0, 1, 2, 3]).expand()
+    book = RetryBook(specs, max_retries=1, skipped=[specs[3].key])
+    assert len(book.pending) == 3 and book.eta_seconds(2) is None
+    a = book.start_next(now=0.0)
+    b = book.start_next(now=0.0)
+    assert book.fail(a.key, "exit status 1") is True        # first failure: back to pending
+    book.succeed(b.key, now=100.0)
+    assert book.eta_seconds(parallel=2) == pytest.approx(100.0 * 2 / 2)  # 2 left, 100 s each, 2 at a time
+    c = book.start_next(now=0.0)
+    assert c == specs[2]                                      # the retry goes to the back of the queue
+    assert book.fail(c.key, "exit status 2", retryable=False) is False
+    again = book.start_next(now=0.0)
+    assert again == a and book.attempts[a.key].tries == 2
+    assert book.fail(a.key, "exit status 1 again") is False  # 1 + max_retries tries used
+    assert book.finished and book.done == [b.key] and book.failed == [c.key, a.key]
+    assert book.attempts[a.key].error == "exit status 1 again"
+    assert book.progress(2) == "1/3 done, 0 running, 2 failed, 0 pending (1 skipped as completed) | ETA 0m00s"
+
+
+def test_sweep_dry_run_plans_without_ray(tmp_path, capsys):
+    from sweep import main, slots
+
+    results = tmp_path / "results"
+    argv = ["--config=qmix,vdn", "--env-config=mpe_spread", "--seeds=0-1", "--grid", "lr=0.001,0.01", "--dry-run",
+            "with", "t_max=500", f"local_results_path={results}"]
+    spec = RunSpec("qmix", "mpe_spread", 1, (("local_results_path", str(results)), ("lr", 0.01), ("t_max", 500),
+                                             ("torch_threads", 1)), (("lr", 0.01),))
+    done = write_record(results, spec)
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "8 runs, 1 already completed, 7 to run" in out
+    assert f"{spec.key}  qmix on mpe_spread seed 1 lr=0.01: completed {done}" in out
+    assert main(["--config=qmix", "--env-config=mpe_spread", "with", "lerning_rate=1"]) == 2
+    assert "qmix on mpe_spread seed 0: unknown config key 'lerning_rate'" in capsys.readouterr().err
+    assert slots({"CPU": 16.0, "GPU": 1.0}, cpus=2, gpus=0.25) == 4
+    assert slots({"CPU": 16.0}, cpus=3, gpus=0) == 5
