@@ -1,11 +1,14 @@
-"""Statistics of 3m against the reference figures of jaxmarl 0.2.0 (spec section 10).
+"""Statistics of 3m against reference figures of jaxmarl 0.2.0 with default kwargs.
 
-Reference, 512 episodes of HeuristicEnemySMAX with default kwargs:
-  heuristic allies (closest): win 0.541, return 1.458 (sd 0.593), mean length 13.9 (10-18);
-  uniform random allies over avail: win 0.000, return 0.176 (sd 0.091), mean length 17.8 (11-56).
-We run 2048 episodes with a fixed seed; the tolerances are about 3.4 reference standard errors
-(binomial 0.022 for the win rate at 512 episodes, 0.026 for the heuristic return, 0.004 for
-the random return), wide for our own sampling noise at 2048 episodes.
+Heuristic allies (closest) vs HeuristicEnemySMAX, measured side by side with jaxmarl 0.2.0 / jax
+0.10.2 on this machine over 8192 episodes (docs/smax.md, D10): win 0.488 (SE 0.0055), return
+1.397 (sd 0.594), mean length 13.92 (10-19). The spec's section 10 quotes 0.541 / 1.458 from 512
+episodes, 2.3 standard errors above that larger measurement.
+Uniform random allies over avail (spec section 10, 512 episodes): win 0.000, return 0.176
+(sd 0.091), mean length 17.8 (11-56).
+We run 2048 episodes with a fixed seed; the tolerances are about 3.5 standard errors of a
+2048-episode estimate (0.011 for the win rate, 0.013 for the heuristic return) or of the
+512-episode reference (0.004 for the random return).
 """
 from __future__ import annotations
 
@@ -55,10 +58,10 @@ def random_allies():
 
 def test_heuristic_vs_heuristic(heuristic):
     won, returns, lengths = heuristic
-    assert abs(won.mean() - 0.541) < 0.075
-    assert abs(returns.mean() - 1.458) < 0.09
-    assert abs(returns.std() - 0.593) < 0.05
-    assert abs(lengths.mean() - 13.9) < 0.3
+    assert abs(won.mean() - 0.488) < 0.04
+    assert abs(returns.mean() - 1.397) < 0.05
+    assert abs(returns.std() - 0.594) < 0.03
+    assert abs(lengths.mean() - 13.92) < 0.15
     assert 9 <= lengths.min() and lengths.max() <= 20
 
 
