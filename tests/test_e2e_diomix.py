@@ -1,13 +1,10 @@
 """DIOMIX end to end through the command line entry point, on tiny budgets."""
 import csv
-import functools
 import json
 from pathlib import Path
 
 import pytest
 
-import main as main_module
-from envs import REGISTRY as env_registry
 from main import main
 from tools.plot_options import main as plot_main
 from utils.config import CONFIG_DIR, build_config
@@ -45,15 +42,7 @@ def finished_run(results: Path, label: str, alg: str) -> dict:
 
 
 @pytest.mark.slow
-def test_diomix_trains_on_the_counting_env(tmp_path, monkeypatch, counting_env_cls):
-    config_dir = tmp_path / "config"
-    (config_dir / "envs").mkdir(parents=True)
-    (config_dir / "default.yaml").symlink_to(CONFIG_DIR / "default.yaml")
-    (config_dir / "algs").symlink_to(CONFIG_DIR / "algs")
-    (config_dir / "envs" / "counting.yaml").write_text("env: counting\nenv_args: {}\n")
-    monkeypatch.setattr(main_module, "build_config", functools.partial(build_config, config_dir=config_dir))
-    monkeypatch.setitem(env_registry, "counting",
-                        lambda batch_size, **kw: counting_env_cls(batch_size, [5] * batch_size, [True] * batch_size))
+def test_diomix_trains_on_the_counting_env(tmp_path, counting_env_cli):
     results = tmp_path / "results"
     assert main(["--config=diomix", "--env-config=counting", "with", *TINY, f"local_results_path={results}"]) == 0
     metrics = finished_run(results, "counting", "diomix")

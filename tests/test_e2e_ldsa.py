@@ -1,14 +1,11 @@
 """LDSA end to end through the command line entry point, on tiny budgets."""
-import functools
 import json
 from pathlib import Path
 
 import pytest
 
-import main as main_module
-from envs import REGISTRY as env_registry
 from main import main
-from utils.config import CONFIG_DIR, build_config
+from utils.config import CONFIG_DIR
 
 TINY = ["t_max=300", "test_interval=150", "test_nepisode=4", "batch_size_run=2", "train_every=50", "batch_size=4",
         "buffer_size=20", "save_model=False", "use_tensorboard=False", "learner_log_interval=0",
@@ -32,15 +29,7 @@ def finished_metrics(results: Path, label: str, alg: str) -> dict:
 
 
 @pytest.mark.slow
-def test_ldsa_trains_on_the_counting_env(tmp_path, monkeypatch, counting_env_cls):
-    config_dir = tmp_path / "config"
-    (config_dir / "envs").mkdir(parents=True)
-    (config_dir / "default.yaml").symlink_to(CONFIG_DIR / "default.yaml")
-    (config_dir / "algs").symlink_to(CONFIG_DIR / "algs")
-    (config_dir / "envs" / "counting.yaml").write_text("env: counting\nenv_args: {}\n")
-    monkeypatch.setattr(main_module, "build_config", functools.partial(build_config, config_dir=config_dir))
-    monkeypatch.setitem(env_registry, "counting",
-                        lambda batch_size, **kw: counting_env_cls(batch_size, [5] * batch_size, [True] * batch_size))
+def test_ldsa_trains_on_the_counting_env(tmp_path, counting_env_cli):
     results = tmp_path / "results"
     for alg in ("ldsa", "ldsa_pymarl"):
         overrides = TINY if alg == "ldsa" else [*TINY, "batch_size_run=1"]

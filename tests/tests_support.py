@@ -75,3 +75,26 @@ class RecordingLogger:
 
     def values(self, key: str) -> list[float]:
         return [v for _, v in self.stats[key]]
+
+
+TINY_INFO = {"n_agents": 2, "n_actions": 3, "obs_shape": 4, "state_shape": 5, "episode_limit": 3}
+
+
+def random_batch(scheme, groups, preprocess, seed: int = 0, lengths=(3, 2), options: bool = False):
+    """Episodes of ``lengths`` in a TINY_INFO-sized EpisodeBatch, random obs / states / actions /
+    rewards (and random ``options`` in [0, 3) if asked), every action available."""
+    from components.episode_buffer import EpisodeBatch
+
+    rng = np.random.default_rng(seed)
+    n, limit = len(lengths), TINY_INFO["episode_limit"]
+    batch = EpisodeBatch(scheme, groups, n, limit + 1, preprocess=preprocess)
+    for t in range(limit + 1):
+        batch.update({"obs": rng.normal(size=(n, 2, 4)), "state": rng.normal(size=(n, 5)),
+                      "avail_actions": np.ones((n, 2, 3))}, ts=t)
+        if t < limit:
+            step = {"actions": rng.integers(0, 3, size=(n, 2)), "reward": rng.normal(size=n),
+                    "terminated": np.array([t == k - 1 for k in lengths]), "filled": np.array([t < k for k in lengths])}
+            if options:
+                step["options"] = rng.integers(0, 3, size=(n, 2))
+            batch.update(step, ts=t)
+    return batch

@@ -9,9 +9,9 @@ from components.episode_buffer import EpisodeBatch
 from controllers.ldsa_controller import LDSAMAC
 from learners.ldsa_learner import LDSALearner, selection_stability, subtask_diversity
 from run import build_scheme
-from tests_support import RecordingLogger, make_args
+from tests_support import RecordingLogger, TINY_INFO, make_args, random_batch
 
-INFO = {"n_agents": 2, "n_actions": 3, "obs_shape": 4, "state_shape": 5, "episode_limit": 3}
+INFO = TINY_INFO
 
 
 def make_learner(**overrides):
@@ -25,18 +25,8 @@ def make_learner(**overrides):
     return learner, scheme, groups, preprocess
 
 
-def make_batch(scheme, groups, preprocess, seed=0, lengths=(3, 2)) -> EpisodeBatch:
-    rng = np.random.default_rng(seed)
-    batch = EpisodeBatch(scheme, groups, len(lengths), INFO["episode_limit"] + 1, preprocess=preprocess)
-    for t in range(INFO["episode_limit"] + 1):
-        active = np.array([t < n for n in lengths])
-        batch.update({"obs": rng.normal(size=(len(lengths), 2, 4)), "state": rng.normal(size=(len(lengths), 5)),
-                      "avail_actions": np.ones((len(lengths), 2, 3))}, ts=t)
-        if t < INFO["episode_limit"]:
-            batch.update({"actions": rng.integers(0, 3, size=(len(lengths), 2)), "reward": rng.normal(size=len(lengths)),
-                          "options": rng.integers(0, 3, size=(len(lengths), 2)),
-                          "terminated": np.array([t == n - 1 for n in lengths]), "filled": active}, ts=t)
-    return batch
+def make_batch(scheme, groups, preprocess, seed=0, lengths=(3, 2)):
+    return random_batch(scheme, groups, preprocess, seed, lengths, options=True)
 
 
 def test_subtask_diversity_by_hand():
