@@ -39,9 +39,10 @@ def after(metrics: dict, step: int) -> dict:
 
 
 @pytest.mark.slow
-def test_same_seed_gives_identical_metrics(tmp_path):
+@pytest.mark.parametrize("alg,env", [("qmix", "mpe_spread"), ("diomix", "smax_3m")])
+def test_same_seed_gives_identical_metrics(tmp_path, alg, env):
     for name in ("a", "b"):
-        assert main(["--config=qmix", "--env-config=mpe_spread", "with", *TINY, "t_max=600", "seed=3",
+        assert main([f"--config={alg}", f"--env-config={env}", "with", *TINY, "t_max=600", "seed=3",
                      f"local_results_path={tmp_path / name}"]) == 0
     (first,), (second,) = metrics_of(tmp_path / "a"), metrics_of(tmp_path / "b")
     assert first == second
@@ -147,3 +148,16 @@ def test_nonfinite_observation_is_an_error():
     obs[1, 2, 0] = np.nan
     with pytest.raises(ValueError, match="env 1, agent 2: non-finite observation at step 5"):
         check_finite(obs, np.zeros((2, 6)), 5)
+
+
+def test_unknown_env_map_or_alg_exits_before_anything_runs(tmp_path, capsys):
+    results = tmp_path / "results"
+    base = ["with", f"local_results_path={results}"]
+    assert main(["--config=qmix", "--env-config=smax_3m", *base, "env=smaxx"]) == 2
+    assert "config key 'env': unknown value 'smaxx' (valid: mpe_spread, mpe_tag, smax)" in capsys.readouterr().err
+    assert main(["--config=qmix", "--env-config=smax_3m", *base, "env_args.map_name=3mm"]) == 2
+    err = capsys.readouterr().err
+    assert "3mm" in err and "27m_vs_30m" in err
+    assert main(["--config=qmxi", "--env-config=smax_3m", *base]) == 2
+    assert "algs/qmxi.yaml" in capsys.readouterr().err
+    assert not results.exists()

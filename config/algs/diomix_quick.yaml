@@ -36,7 +36,7 @@ gamma: 0.99
 double_q: true
 rnn_hidden_dim: 64
 epsilon_anneal_time: 20000
-t_max: 80000
-test_interval: 10000
+t_max: 300000
+test_interval: 20000
 test_nepisode: 32
-log_interval: 10000
+log_interval: 20000
