@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from utils.checkpoint import CheckpointError, find_checkpoint
+from utils.checkpoint import CheckpointError, find_checkpoint, load_state_dicts
 from utils.config import ConfigError, build_config, merge_resume_config
 
 
@@ -90,16 +90,20 @@ def check_buffer_fits(config: dict[str, Any], env_info: dict[str, Any], extra_sc
 
 
 def check_checkpoints(config: dict[str, Any]) -> dict[str, Any]:
-    """Resolve ``resume`` / ``checkpoint_path`` before anything runs; returns the config to run
-    (for ``resume``, the checkpoint's own config with the allowed changes)."""
+    """Resolve ``resume`` / ``checkpoint_path`` and read their files before anything runs (a
+    missing or corrupt checkpoint leaves no output); returns the config to run (for ``resume``,
+    the checkpoint's own config with the allowed changes). Shapes are checked when the run loads
+    the checkpoint into its networks."""
     if config["checkpoint_path"]:
-        find_checkpoint(config["checkpoint_path"], config["load_step"])
+        load_state_dicts(find_checkpoint(config["checkpoint_path"], config["load_step"]) / "learner.pt", {})
     if not config["resume"]:
         return config
     path = find_checkpoint(config["resume"])
     saved_path = path / "config.json"
     if not (path / "state.pt").is_file() or not saved_path.is_file():
         raise CheckpointError(f"{path} is not a full-state checkpoint (state.pt and config.json are needed to resume)")
+    for name in ("learner.pt", "state.pt"):
+        load_state_dicts(path / name, {})
     try:
         saved = json.loads(saved_path.read_text())
     except (OSError, json.JSONDecodeError) as err:

@@ -121,11 +121,14 @@ def test_checkpoint_bad_inputs(tmp_path, capsys):
     assert main([*base, "t_max=400", "rnn_hidden_dim=32", "evaluate=True", f"checkpoint_path={models}"]) == 1
     assert "tensor 'agent.fc1.weight' has shape (16, " in capsys.readouterr().err
 
+    runs_before = sorted((results / "sacred").glob("*/*/*"))
     learner_file = final / "learner.pt"
     learner_file.write_bytes(learner_file.read_bytes()[:200])
-    assert main([*base, "t_max=800", f"resume={models}"]) == 1
-    err = capsys.readouterr().err
-    assert "cannot read checkpoint" in err and str(learner_file) in err
+    for key in ("resume", "checkpoint_path"):
+        assert main([*base, "t_max=800", f"{key}={models}"]) == 2
+        err = capsys.readouterr().err
+        assert "cannot read checkpoint" in err and str(learner_file) in err
+    assert sorted((results / "sacred").glob("*/*/*")) == runs_before
 
 
 def test_nonfinite_loss_stops_or_skips(tmp_path):
