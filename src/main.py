@@ -90,25 +90,38 @@ def check_buffer_fits(config: dict[str, Any], env_info: dict[str, Any], extra_sc
 
 
 def check_checkpoints(config: dict[str, Any]) -> dict[str, Any]:
-    """Resolve ``resume`` / ``checkpoint_path`` and read their files before anything runs (a
-    missing or corrupt checkpoint leaves no output); returns the config to run (for ``resume``,
-    the checkpoint's own config with the allowed changes). Shapes are checked when the run loads
-    the checkpoint into its networks."""
+    """Resolve ``resume`` / ``checkpoint_path`` and check their files against the model before
+    anything runs (a missing, corrupt or mismatched checkpoint leaves no output); returns the
+    config to run (for ``resume``, the checkpoint's own config with the allowed changes)."""
     if config["checkpoint_path"]:
-        load_state_dicts(find_checkpoint(config["checkpoint_path"], config["load_step"]) / "learner.pt", {})
+        check_fits_model(config, find_checkpoint(config["checkpoint_path"], config["load_step"]))
     if not config["resume"]:
         return config
     path = find_checkpoint(config["resume"])
     saved_path = path / "config.json"
     if not (path / "state.pt").is_file() or not saved_path.is_file():
         raise CheckpointError(f"{path} is not a full-state checkpoint (state.pt and config.json are needed to resume)")
-    for name in ("learner.pt", "state.pt"):
-        load_state_dicts(path / name, {})
+    load_state_dicts(path / "state.pt", {})
     try:
         saved = json.loads(saved_path.read_text())
     except (OSError, json.JSONDecodeError) as err:
         raise CheckpointError(f"cannot read {saved_path}: {err}") from err
-    return merge_resume_config(config, saved, int(path.name))
+    config = merge_resume_config(config, saved, int(path.name))
+    check_fits_model(config, path)
+    return config
+
+
+def check_fits_model(config: dict[str, Any], path: Path) -> None:
+    """Load the checkpoint's networks into the networks this config builds (names the file of
+    an unreadable checkpoint, the tensor of a mismatched one)."""
+    from run import build_run
+    from utils.logging import Logger, get_console_logger
+
+    state = build_run(config, Logger(get_console_logger()), "checkpoint_check")
+    try:
+        state.learner.load_models(path)
+    finally:
+        state.runner.close_env()
 
 
 def seed_everything(seed: int) -> None:

@@ -97,6 +97,37 @@ def test_killed_checkpoint_write_leaves_the_previous_one(tmp_path):
     assert not (models / "200").exists()
 
 
+KILLED_WRITER = """
+import sys, time
+sys.path.insert(0, sys.argv[1])
+from pathlib import Path
+from utils.checkpoint import write_checkpoint_dir
+
+def slow(directory):
+    (directory / "learner.pt").write_bytes(b"parti")
+    Path(sys.argv[3]).touch()
+    time.sleep(60)
+
+write_checkpoint_dir(Path(sys.argv[2]), 200, slow, keep=3)
+"""
+
+
+def test_sigkill_during_a_checkpoint_write_leaves_the_previous_one(tmp_path):
+    models = tmp_path / "models" / "run"
+    write_checkpoint_dir(models, 100, lambda d: (d / "learner.pt").write_bytes(b"complete"), keep=3)
+    started = tmp_path / "writing"
+    proc = subprocess.Popen([sys.executable, "-c", KILLED_WRITER, str(SRC), str(models), str(started)])
+    deadline = time.time() + 60
+    while not started.exists() and time.time() < deadline:
+        time.sleep(0.01)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert started.exists(), "the writer never started"
+    assert (models / ".200.tmp").is_dir() and not (models / "200").exists()
+    assert find_checkpoint(models) == models / "100"
+    assert (models / "100" / "learner.pt").read_bytes() == b"complete"
+
+
 def test_keep_newest_checkpoints(tmp_path):
     for t in (10, 20, 30, 40):
         write_checkpoint_dir(tmp_path, t, lambda d: (d / "learner.pt").write_bytes(b"x"), keep=2)
@@ -118,10 +149,11 @@ def test_checkpoint_bad_inputs(tmp_path, capsys):
     assert main([*base, "t_max=800", "lr=0.5", f"resume={models}"]) == 2
     assert "'lr' (0.001 in the checkpoint, 0.5 now)" in capsys.readouterr().err
 
-    assert main([*base, "t_max=400", "rnn_hidden_dim=32", "evaluate=True", f"checkpoint_path={models}"]) == 1
-    assert "tensor 'agent.fc1.weight' has shape (16, " in capsys.readouterr().err
-
     runs_before = sorted((results / "sacred").glob("*/*/*"))
+    assert main([*base, "t_max=400", "rnn_hidden_dim=32", "evaluate=True", f"checkpoint_path={models}"]) == 2
+    assert "tensor 'agent.fc1.weight' has shape (16, " in capsys.readouterr().err
+    assert sorted((results / "sacred").glob("*/*/*")) == runs_before
+
     learner_file = final / "learner.pt"
     learner_file.write_bytes(learner_file.read_bytes()[:200])
     for key in ("resume", "checkpoint_path"):
