@@ -56,7 +56,7 @@ def main() -> None:
     args = parser.parse_args()
     if os.environ.get("OMP_NUM_THREADS") != "1":
         print("warning: OMP_NUM_THREADS is not 1; the numbers may use several threads", file=sys.stderr)
-    header = f"| map | " + " | ".join(f"B={b}" for b in args.batch_sizes) + " |"
+    header = "| map | " + " | ".join(f"B={b}" for b in args.batch_sizes) + " |"
     print(header)
     print("|" + "---|" * (len(args.batch_sizes) + 1))
     for map_name in args.maps:
