@@ -16,6 +16,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
+from bench_support import fill_buffer  # noqa: E402
 from run import build_run, load_run_checkpoint, save_run_checkpoint  # noqa: E402
 from utils.config import build_config  # noqa: E402
 from utils.logging import Logger, get_console_logger  # noqa: E402
@@ -31,10 +32,7 @@ def main() -> None:
         config = build_config(cli.config, cli.env_config, [f"local_results_path={results}", "use_tensorboard=False",
                                                           *cli.overrides])
         state = build_run(config, Logger(get_console_logger()), "checkpoint_cost")
-        batch = state.runner.run(test_mode=False)
-        while state.buffer.episodes_in_buffer < state.buffer.buffer_size:
-            state.buffer.insert_episode_batch(batch[: min(batch.batch_size,
-                                                         state.buffer.buffer_size - state.buffer.episodes_in_buffer)])
+        fill_buffer(state)
         start = time.perf_counter()
         path = save_run_checkpoint(state)
         save_s = time.perf_counter() - start

@@ -141,7 +141,7 @@ def main() -> None:
     args = parser.parse_args()
     try:
         import jax
-        import jaxmarl
+        import jaxmarl  # noqa: F401  (only its availability is tested here)
     except ImportError:
         print(INSTALL)
         sys.exit(0)

@@ -28,6 +28,7 @@ learner_log_interval: 10000    # env transitions between learner stat logs
 # --- replay ---
 buffer_size: 5000              # capacity, in episodes
 batch_size: 32                 # episodes per gradient update
+buffer_obs_dtype: float32      # replay storage of observations: float32 | float16 | uint8 (needs the env's obs_bound)
 
 # --- agent and controller ---
 mac: basic_mac

@@ -77,7 +77,10 @@ def check_buffer_fits(config: dict[str, Any], env_info: dict[str, Any], extra_sc
     from run import build_scheme
     from utils.memory import available_memory_bytes
 
-    scheme, groups, preprocess = build_scheme(env_info, extra_scheme)
+    try:
+        scheme, groups, preprocess = build_scheme(env_info, extra_scheme, config["buffer_obs_dtype"])
+    except ValueError as err:
+        raise ConfigError(f"config key 'buffer_obs_dtype': {err}") from err
     needed = storage_bytes(scheme, groups, preprocess, config["buffer_size"], env_info["episode_limit"] + 1)
     available = available_memory_bytes()
     if available is not None and needed > available:

@@ -14,6 +14,7 @@ import numpy as np
 import torch
 
 from components.episode_buffer import ReplayBuffer
+from components.storage import observation_codec
 from components.transforms import OneHot
 from controllers import REGISTRY as mac_registry
 from learners import REGISTRY as learner_registry
@@ -33,11 +34,13 @@ def env_label(config: dict[str, Any]) -> str:
     return f"{config['env']}_{map_name}" if map_name else config["env"]
 
 
-def build_scheme(env_info: dict[str, Any], extra: dict[str, dict]) -> tuple[dict, dict, dict]:
-    """The EpisodeBatch fields every run stores (plus the controller's ``extra`` fields)."""
+def build_scheme(env_info: dict[str, Any], extra: dict[str, dict], obs_dtype: str = "float32") -> tuple[dict, dict, dict]:
+    """The EpisodeBatch fields every run stores (plus the controller's ``extra`` fields);
+    the replay buffer keeps observations as ``obs_dtype`` (config key ``buffer_obs_dtype``)."""
+    obs_storage = observation_codec(obs_dtype, env_info.get("obs_bound"))
     scheme = {
         "state": {"vshape": (env_info["state_shape"],)},
-        "obs": {"vshape": (env_info["obs_shape"],), "group": "agents"},
+        "obs": {"vshape": (env_info["obs_shape"],), "group": "agents", "storage": obs_storage},
         "actions": {"vshape": (1,), "group": "agents", "dtype": torch.long},
         "avail_actions": {"vshape": (env_info["n_actions"],), "group": "agents", "dtype": torch.uint8},
         "reward": {"vshape": (1,)},
@@ -85,7 +88,7 @@ def build_run(config: dict[str, Any], logger: Logger, token: str) -> Run:
     args = SimpleNamespace(**config, **{k: env_info[k] for k in ENV_SIZES})
     device = torch.device("cuda" if args.use_cuda and torch.cuda.is_available() else "cpu")
     mac_cls = mac_registry[args.mac]
-    scheme, groups, preprocess = build_scheme(env_info, mac_cls.extra_scheme)
+    scheme, groups, preprocess = build_scheme(env_info, mac_cls.extra_scheme, args.buffer_obs_dtype)
     mac = mac_cls(scheme, groups, args)
     buffer = ReplayBuffer(scheme, groups, args.buffer_size, env_info["episode_limit"] + 1,
                           preprocess=preprocess, device="cpu", seed=args.seed)
@@ -169,8 +172,7 @@ def train(state: Run) -> dict[str, float]:
             if not buffer.can_sample(args.batch_size):
                 continue
             for _ in range(args.updates_per_train):
-                sample = buffer.sample(args.batch_size)
-                sample = sample.truncate(sample.max_t_filled()).to(state.device)
+                sample = buffer.sample(args.batch_size).to(state.device)
                 try:
                     learner.train(sample, runner.t_env, runner.episode)
                 except NonFiniteLossError as err:

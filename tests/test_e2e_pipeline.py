@@ -98,3 +98,20 @@ def test_buffer_that_cannot_fit_is_refused_before_allocating(tmp_path, capsys, m
     err = capsys.readouterr().err
     assert "config key 'buffer_size': 3000 episodes need" in err and "use buffer_size <=" in err
     assert not results.exists()
+
+
+def test_compact_observations_fit_where_float32_does_not_and_need_a_bounded_env(tmp_path, capsys, monkeypatch):
+    import utils.memory
+
+    # 3000 episodes of smax_3m: 0.36 GiB as float32, 0.16 GiB as uint8 codes (docs/performance.md)
+    monkeypatch.setattr(utils.memory, "available_memory_bytes", lambda: int(0.25 * 2**30))
+    results = tmp_path / "results"
+    base = ["--config=qmix", "--env-config=smax_3m", "with", "buffer_size=3000", f"local_results_path={results}",
+            "t_max=200", "test_nepisode=1", "save_model=False", "use_tensorboard=False"]
+    assert main(base) == 2
+    assert main([*base, "buffer_obs_dtype=uint8"]) == 0
+    capsys.readouterr()
+    assert main(["--config=qmix", "--env-config=mpe_spread", "with", "buffer_obs_dtype=uint8"]) == 2
+    assert "config key 'buffer_obs_dtype': buffer_obs_dtype 'uint8' needs an env that declares obs_bound" in capsys.readouterr().err
+    assert main(["--config=qmix", "--env-config=smax_3m", "with", "buffer_obs_dtype=int4"]) == 2
+    assert "must be one of ['float32', 'float16', 'uint8'], got 'int4'" in capsys.readouterr().err

@@ -15,3 +15,4 @@ agent_init_scale: 1.0
 epsilon_anneal_time: 800000
 test_interval: 100000
 test_nepisode: 32
+buffer_obs_dtype: uint8          # 3000 episodes: 24.1 GiB as float32, fits 8 GiB only as uint8 codes (docs/performance.md)

@@ -15,3 +15,4 @@ agent_init_scale: 1.0
 epsilon_anneal_time: 800000
 test_interval: 100000
 test_nepisode: 32
+buffer_obs_dtype: float16        # 3000 episodes: 12.6 GiB as float32, 6.7 GiB as float16 (docs/performance.md)

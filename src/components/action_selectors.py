@@ -1,6 +1,7 @@
 """Action selection over availability masks."""
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 from components.epsilon_schedules import DecayThenFlatSchedule
@@ -9,26 +10,32 @@ from components.epsilon_schedules import DecayThenFlatSchedule
 class EpsilonGreedyActionSelector:
     """Epsilon-greedy over available actions; epsilon follows a linear schedule in env steps.
 
-    ``select(values [B, N, A], avail [B, N, A], t_env, test_mode) -> actions [B, N] long``.
-    Random choices are uniform over each agent's available actions; test mode is greedy.
+    ``select(values [B, N, A], avail [B, N, A], t_env, test_mode) -> actions [B, N] long`` (on
+    the CPU). Random choices are uniform over each agent's available actions; test mode is
+    greedy. The choice runs in numpy: at rollout sizes a torch op costs 5-15 us of dispatch on a
+    CPU, a numpy op ~1 us, and the runner hands the actions to a numpy env anyway. Random draws
+    come from numpy's global RNG (seeded by the run and saved in its checkpoints) unless ``rng``
+    is given.
     """
 
-    def __init__(self, start: float, finish: float, anneal_time: int, generator: torch.Generator | None = None):
+    def __init__(self, start: float, finish: float, anneal_time: int, rng: np.random.RandomState | None = None):
         self.schedule = DecayThenFlatSchedule(start, finish, anneal_time)
         self.epsilon = self.schedule.eval(0)
-        self.generator = generator
+        self.rng = rng
 
     def select(self, values: torch.Tensor, avail: torch.Tensor, t_env: int, test_mode: bool = False) -> torch.Tensor:
-        masked = values.masked_fill(avail == 0, -float("inf"))
-        greedy = masked.argmax(dim=-1)
+        q = values.detach().cpu().numpy()
+        unavailable = avail.cpu().numpy() == 0
+        greedy = np.where(unavailable, -np.inf, q).argmax(axis=-1)
         if test_mode:
-            return greedy
+            return torch.from_numpy(greedy)
         self.epsilon = self.schedule.eval(t_env)
-        explore = torch.rand(greedy.shape, generator=self.generator, device=values.device) < self.epsilon
-        random_actions = torch.multinomial(
-            avail.reshape(-1, avail.shape[-1]).float(), 1, generator=self.generator
-        ).view(greedy.shape)
-        return torch.where(explore, random_actions, greedy)
+        rng = self.rng or np.random
+        explore = rng.random_sample(greedy.shape) < self.epsilon
+        # the argmax of uniform noise over the available actions is a uniform available action
+        noise = rng.random_sample(unavailable.shape)
+        noise[unavailable] = -1.0
+        return torch.from_numpy(np.where(explore, noise.argmax(axis=-1), greedy))
 
 
 REGISTRY = {"epsilon_greedy": EpsilonGreedyActionSelector}

@@ -13,6 +13,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from components.storage import field_codec
+
 
 def full_scheme(scheme: dict[str, dict[str, Any]], preprocess: dict[str, tuple[str, list]]) -> dict[str, dict[str, Any]]:
     """``scheme`` plus the fields its preprocess transforms produce and ``filled``."""
@@ -21,7 +23,8 @@ def full_scheme(scheme: dict[str, dict[str, Any]], preprocess: dict[str, tuple[s
         vshape, dtype = scheme[field]["vshape"], scheme[field].get("dtype", torch.float32)
         for transform in transforms:
             vshape, dtype = transform.infer_output_info(vshape, dtype)
-        full[new_field] = {"vshape": vshape, "dtype": dtype, "group": scheme[field].get("group")}
+        full[new_field] = {"vshape": vshape, "dtype": dtype, "group": scheme[field].get("group"),
+                           "storage": getattr(transforms[-1], "storage", None)}
     full["filled"] = {"vshape": (1,), "dtype": torch.uint8}
     return full
 
@@ -40,9 +43,10 @@ def field_shapes(scheme: dict[str, dict[str, Any]], groups: dict[str, int], batc
 
 def storage_bytes(scheme: dict[str, dict[str, Any]], groups: dict[str, int], preprocess: dict[str, tuple[str, list]],
                   batch_size: int, max_seq_length: int) -> int:
-    """Bytes that an EpisodeBatch of this scheme and size allocates."""
-    shapes = field_shapes(full_scheme(scheme, preprocess), groups, batch_size, max_seq_length)
-    return sum(int(np.prod(shape)) * torch.empty((), dtype=dtype).element_size() for shape, dtype in shapes.values())
+    """Bytes that a ReplayBuffer of this scheme and size allocates (fields in their stored dtypes)."""
+    full = full_scheme(scheme, preprocess)
+    shapes = field_shapes(full, groups, batch_size, max_seq_length)
+    return sum(int(np.prod(shape)) * field_codec(full[field]).stored.itemsize for field, (shape, _) in shapes.items())
 
 
 class EpisodeBatch:
@@ -64,6 +68,7 @@ class EpisodeBatch:
         self.max_seq_length = max_seq_length
         self.preprocess = preprocess or {}
         self.device = torch.device(device)
+        self._numpy_views: dict[str, tuple[torch.Tensor, np.ndarray]] = {}
         if data is not None:
             self.data = data
             return
@@ -74,21 +79,45 @@ class EpisodeBatch:
         }
 
     def update(self, data: dict[str, Any], bs: slice | np.ndarray = slice(None), ts: int | slice = slice(None)) -> None:
-        """Write arrays into ``[bs, ts]`` of the named fields (applying preprocess transforms)."""
+        """Write arrays into ``[bs, ts]`` of the named fields (applying preprocess transforms).
+
+        On the CPU the write goes through numpy views of the tensors (same storage): a torch
+        indexed assignment costs ~30 us of dispatch per field, numpy's ~1 us, and the runner
+        writes every field every step.
+        """
+        index = (bs, ts)
         for field, value in data.items():
             if field not in self.data:
                 raise KeyError(f"field '{field}' is not in the batch scheme {sorted(self.data)}")
-            target = self.data[field]
-            tensor = torch.as_tensor(value, device=self.device).to(target.dtype)
-            index = (bs, ts)
-            view_shape = target[index].shape
-            target[index] = tensor.reshape(view_shape)
+            if self.device.type == "cpu":
+                view = self._numpy_view(field)
+                view[index] = np.asarray(value.numpy(force=True) if isinstance(value, torch.Tensor) else value).reshape(view[index].shape)
+            else:
+                target = self.data[field]
+                target[index] = torch.as_tensor(value, device=self.device).to(target.dtype).reshape(target[index].shape)
             if field in self.preprocess:
-                new_field, transforms = self.preprocess[field]
-                out = target[index]
-                for transform in transforms:
-                    out = transform.transform(out)
-                self.data[new_field][index] = out.to(self.data[new_field].dtype)
+                self._apply_preprocess(field, index)
+
+    def _apply_preprocess(self, field: str, index: tuple) -> None:
+        new_field, transforms = self.preprocess[field]
+        if self.device.type == "cpu":
+            out = self._numpy_view(field)[index]
+            for transform in transforms:
+                out = transform.transform_array(out)
+            self._numpy_view(new_field)[index] = out
+            return
+        out = self.data[field][index]
+        for transform in transforms:
+            out = transform.transform(out)
+        self.data[new_field][index] = out.to(self.data[new_field].dtype)
+
+    def _numpy_view(self, field: str) -> np.ndarray:
+        """A numpy array sharing the storage of ``data[field]`` (rebuilt if the tensor was replaced)."""
+        tensor = self.data[field]
+        cached = self._numpy_views.get(field)
+        if cached is None or cached[0] is not tensor:
+            cached = self._numpy_views[field] = (tensor, tensor.numpy())
+        return cached[1]
 
     def __getitem__(self, item: str | int | slice | np.ndarray | list) -> Any:
         """A field by name, or a sub-batch of episodes by index/slice (sharing no storage)."""
@@ -99,12 +128,6 @@ class EpisodeBatch:
         new_data = {k: v[item] for k, v in self.data.items()}
         size = next(iter(new_data.values())).shape[0]
         return EpisodeBatch(self.scheme, self.groups, size, self.max_seq_length, data=new_data,
-                            preprocess=self.preprocess, device=self.device)
-
-    def truncate(self, length: int) -> "EpisodeBatch":
-        """The first ``length`` time steps of every episode."""
-        data = {k: v[:, :length] for k, v in self.data.items()}
-        return EpisodeBatch(self.scheme, self.groups, self.batch_size, length, data=data,
                             preprocess=self.preprocess, device=self.device)
 
     def max_t_filled(self) -> int:
@@ -121,7 +144,13 @@ class EpisodeBatch:
 
 
 class ReplayBuffer(EpisodeBatch):
-    """A ring buffer of ``buffer_size`` episodes with uniform sampling from its own RNG."""
+    """A ring buffer of ``buffer_size`` episodes with uniform sampling from its own RNG.
+
+    Fields are held in their compact stored form (components/storage.py: int16 integers,
+    uint8 masks and one-hots, observations as their scheme entry's ``storage`` says);
+    ``sample`` and episode indexing decode to the scheme dtypes, ``buffer["field"]`` is the
+    stored tensor itself.
+    """
 
     def __init__(
         self,
@@ -133,14 +162,20 @@ class ReplayBuffer(EpisodeBatch):
         device: str | torch.device = "cpu",
         seed: int | None = None,
     ):
-        super().__init__(scheme, groups, buffer_size, max_seq_length, preprocess=preprocess, device=device)
+        full = full_scheme(scheme, preprocess or {})
+        self.codecs = {field: field_codec(info) for field, info in full.items()}
+        data = {
+            field: torch.zeros(shape, dtype=self.codecs[field].stored, device=device)
+            for field, (shape, _) in field_shapes(full, groups, buffer_size, max_seq_length).items()
+        }
+        super().__init__(full, groups, buffer_size, max_seq_length, data=data, preprocess=preprocess, device=device)
         self.buffer_size = buffer_size
         self.buffer_index = 0
         self.episodes_in_buffer = 0
         self.rng = np.random.default_rng(seed)
 
     def insert_episode_batch(self, batch: EpisodeBatch) -> None:
-        """Copy the episodes of ``batch`` in, overwriting the oldest when full."""
+        """Encode the episodes of ``batch`` and copy them in, overwriting the oldest when full."""
         n = batch.batch_size
         if n > self.buffer_size:
             raise ValueError(f"cannot insert {n} episodes into a buffer of {self.buffer_size}")
@@ -151,21 +186,36 @@ class ReplayBuffer(EpisodeBatch):
         length = batch.max_seq_length
         for field, value in batch.data.items():
             dest = self.data[field]
-            dest[index, :length] = value.to(self.device, dest.dtype)
+            dest[index, :length] = self.codecs[field].encode(field, value.to(self.device))
             if length < self.max_seq_length:
                 dest[index, length:] = 0
         self.buffer_index = int((self.buffer_index + n) % self.buffer_size)
         self.episodes_in_buffer = min(self.episodes_in_buffer + n, self.buffer_size)
 
+    def __getitem__(self, item: str | int | slice | np.ndarray | list) -> Any:
+        """The stored tensor of a field by name, or decoded episodes by index/slice."""
+        if isinstance(item, str):
+            return self.data[item]
+        if isinstance(item, int):
+            item = slice(item, item + 1)
+        new_data = {k: self.codecs[k].decode(v[item]) for k, v in self.data.items()}
+        size = next(iter(new_data.values())).shape[0]
+        return EpisodeBatch(self.scheme, self.groups, size, self.max_seq_length, data=new_data,
+                            preprocess=self.preprocess, device=self.device)
+
     def can_sample(self, batch_size: int) -> bool:
         return self.episodes_in_buffer >= batch_size
 
     def sample(self, batch_size: int) -> EpisodeBatch:
-        """``batch_size`` distinct episodes drawn uniformly from those stored."""
+        """``batch_size`` distinct episodes drawn uniformly from those stored, decoded and cut to
+        the slots they use (``max_t_filled`` of the sample), so nothing past them is decoded."""
         if not self.can_sample(batch_size):
             raise ValueError(f"cannot sample {batch_size} episodes from {self.episodes_in_buffer}")
-        chosen = self.rng.choice(self.episodes_in_buffer, size=batch_size, replace=False)
-        return self[torch.as_tensor(chosen, device=self.device)]
+        chosen = torch.as_tensor(self.rng.choice(self.episodes_in_buffer, size=batch_size, replace=False), device=self.device)
+        length = int(self.data["filled"][chosen, :, 0].sum(1).max().item()) + 1
+        data = {k: self.codecs[k].decode(v[chosen, :length]) for k, v in self.data.items()}
+        return EpisodeBatch(self.scheme, self.groups, batch_size, length, data=data,
+                            preprocess=self.preprocess, device=self.device)
 
     def state_dict(self) -> dict[str, Any]:
         """Stored episodes (only the filled slots), ring position and sampling RNG state."""
@@ -188,6 +238,11 @@ class ReplayBuffer(EpisodeBatch):
                 raise ValueError(
                     f"saved buffer field '{field}' has shape {tuple(value.shape[1:])} per episode, "
                     f"this run expects {tuple(self.data[field].shape[1:])}"
+                )
+            if value.dtype != self.data[field].dtype:
+                raise ValueError(
+                    f"saved buffer field '{field}' is stored as {value.dtype}, this run stores it as "
+                    f"{self.data[field].dtype} (buffer_obs_dtype differs from the saved run's)"
                 )
             self.data[field][:n] = value.to(self.device)
         self.buffer_index = state["buffer_index"]

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import logging
+import sys
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
@@ -9,11 +10,25 @@ from typing import Any
 import numpy as np
 
 
+class CurrentStderrHandler(logging.StreamHandler):
+    """A StreamHandler that writes to whatever ``sys.stderr`` is when a record is emitted:
+    sacred's output capture swaps ``sys.stderr`` per run, and a handler created before the run
+    (by an earlier run in the same process) would otherwise bypass the run's cout.txt."""
+
+    @property
+    def stream(self):
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, value) -> None:
+        """The stream is always the current sys.stderr; the one StreamHandler sets is ignored."""
+
+
 def get_console_logger() -> logging.Logger:
     """The project's console logger (one handler, time-stamped lines)."""
     logger = logging.getLogger("diomix")
     if not logger.handlers:
-        handler = logging.StreamHandler()
+        handler = CurrentStderrHandler()
         handler.setFormatter(logging.Formatter("[%(levelname)s %(asctime)s] %(message)s", "%H:%M:%S"))
         logger.addHandler(handler)
         logger.setLevel(logging.INFO)

@@ -71,11 +71,37 @@ def test_sample_distinct_uniform_and_seeded():
     assert all(torch.equal(first.sample(4)["reward"], second.sample(4)["reward"]) for _ in range(5))
 
 
-def test_sample_too_many_raises_and_truncate():
+def test_sample_too_many_raises_and_cuts_to_the_used_slots():
     buffer = ReplayBuffer(SCHEME, GROUPS, buffer_size=4, max_seq_length=6, preprocess=PRE, seed=0)
     buffer.insert_episode_batch(make_batch(2, 6, 1.0, 2))
     with pytest.raises(ValueError, match="cannot sample 3 episodes from 2"):
         buffer.sample(3)
     short = buffer.sample(2)
-    short = short.truncate(short.max_t_filled())
-    assert short["obs"].shape == (2, 3, 3, 2)
+    assert short["obs"].shape == (2, 3, 3, 2) and short.max_seq_length == 3
+    assert torch.equal(short["filled"][:, :, 0], torch.tensor([[1, 1, 0]] * 2, dtype=torch.uint8))
+    assert torch.equal(short["reward"], buffer[0:2]["reward"][:, :3])
+
+
+def test_buffer_stores_compactly_and_samples_decoded():
+    from components.storage import Quantized8Codec
+
+    scheme = {**SCHEME, "obs": {**SCHEME["obs"], "storage": Quantized8Codec(8.0)}}
+    buffer = ReplayBuffer(scheme, GROUPS, buffer_size=4, max_seq_length=6, preprocess=PRE, seed=0)
+    assert buffer["obs"].dtype == torch.uint8 and buffer["actions"].dtype == torch.int16
+    assert buffer["actions_onehot"].dtype == torch.uint8 and buffer["reward"].dtype == torch.float32
+    batch = make_batch(2, 6, 1.0, 4)
+    buffer.insert_episode_batch(batch)
+    sample = buffer[0:2]
+    assert sample["obs"].dtype == torch.float32 and sample["actions"].dtype == torch.long
+    assert sample["actions_onehot"].dtype == torch.float32
+    for field in ("actions", "actions_onehot", "reward", "filled"):
+        assert torch.equal(sample[field], batch[field])
+    # obs values 1..4 on a bound of 8: within half a code step
+    assert float((sample["obs"] - batch["obs"]).abs().max()) <= 8 / 254
+    saved = buffer.state_dict()
+    restored = ReplayBuffer(scheme, GROUPS, buffer_size=4, max_seq_length=6, preprocess=PRE, seed=0)
+    restored.load_state_dict(saved)
+    assert torch.equal(restored["obs"], buffer["obs"])
+    plain = ReplayBuffer(SCHEME, GROUPS, buffer_size=4, max_seq_length=6, preprocess=PRE, seed=0)
+    with pytest.raises(ValueError, match="'obs' is stored as torch.uint8, this run stores it as torch.float32"):
+        plain.load_state_dict(saved)

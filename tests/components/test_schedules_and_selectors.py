@@ -1,3 +1,4 @@
+import numpy as np
 import torch
 
 from components.action_selectors import EpsilonGreedyActionSelector
@@ -20,11 +21,20 @@ def test_greedy_respects_availability_and_test_mode():
 
 
 def test_random_actions_only_available_and_uniform():
-    torch.manual_seed(0)
-    selector = EpsilonGreedyActionSelector(1.0, 1.0, 1)
+    selector = EpsilonGreedyActionSelector(1.0, 1.0, 1, rng=np.random.RandomState(0))
     q = torch.zeros(2000, 1, 4)
     avail = torch.tensor([1, 0, 1, 1], dtype=torch.uint8).expand(2000, 1, 4)
     actions = selector.select(q, avail, t_env=0).flatten()
     counts = torch.bincount(actions, minlength=4).float() / 2000
     assert counts[1] == 0
     assert torch.allclose(counts[[0, 2, 3]], torch.full((3,), 1 / 3), atol=0.05)
+
+
+def test_exploration_rate_follows_epsilon_and_rng_is_reproducible():
+    q = torch.arange(4.0).expand(4000, 1, 4)
+    avail = torch.ones(4000, 1, 4, dtype=torch.uint8)
+    first = EpsilonGreedyActionSelector(0.5, 0.5, 1, rng=np.random.RandomState(3)).select(q, avail, t_env=0)
+    again = EpsilonGreedyActionSelector(0.5, 0.5, 1, rng=np.random.RandomState(3)).select(q, avail, t_env=0)
+    assert torch.equal(first, again) and first.dtype == torch.int64
+    # greedy is action 3; a random choice is 3 a quarter of the time: P(not 3) = 0.5 * 3/4
+    assert abs((first != 3).float().mean().item() - 0.375) < 0.03

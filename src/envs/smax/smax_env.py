@@ -140,6 +140,9 @@ class SMAXEnv(MultiAgentEnv):
             "obs_shape": self.world.obs_dim,
             "state_shape": self.world.state_dim,
             "episode_limit": self.episode_limit,
+            # every observation feature is normalised into [-1, 1] (docs/smax.md): lets the
+            # replay buffer store observations as uint8 codes (buffer_obs_dtype=uint8)
+            "obs_bound": 1.0,
             "n_enemies": self.world.num_enemies,
             "action_names": list(MOVE_ACTION_NAMES) + [f"attack-{k}" for k in range(self.n_actions - N_MOVE_ACTIONS)],
             "unit_type_names": list(UNIT_TYPE_NAMES),

@@ -12,6 +12,7 @@ import torch.nn.functional as F
 
 # The JAX port of LDSA leaves its orthogonal inits commented out, so it trains with flax's
 # Dense defaults: lecun_linear_.
+from modules.gru import run_gru
 from modules.init import init_gru_, lecun_linear_
 
 
@@ -92,8 +93,8 @@ class LDSAAgent(nn.Module):
     def encode(self, inputs: torch.Tensor, hidden: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """``(e [BN, T, d], g [BN, T, H], hidden [1, BN, 2H])`` from ``inputs [BN, T, in]``."""
         h_traj, h_policy = hidden.split(self.hidden_dim, dim=-1)
-        traj, h_traj = self.traj_rnn(torch.relu(self.traj_fc(inputs)), h_traj.contiguous())
-        g, h_policy = self.policy_rnn(torch.relu(self.policy_fc(inputs)), h_policy.contiguous())
+        traj, h_traj = run_gru(self.traj_rnn, torch.relu(self.traj_fc(inputs)), h_traj.contiguous())
+        g, h_policy = run_gru(self.policy_rnn, torch.relu(self.policy_fc(inputs)), h_policy.contiguous())
         return self.traj_out(traj), g, torch.cat([h_traj, h_policy], dim=-1)
 
     def subtask_heads(self, g: torch.Tensor, phi: torch.Tensor) -> torch.Tensor:

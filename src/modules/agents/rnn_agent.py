@@ -4,6 +4,7 @@ from __future__ import annotations
 import torch
 import torch.nn as nn
 
+from modules.gru import run_gru
 from modules.init import init_gru_, orthogonal_linear_
 
 
@@ -30,7 +31,7 @@ class RNNAgent(nn.Module):
     def encode(self, inputs: torch.Tensor, hidden: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """GRU features ``h [B*N, T, H]`` and the last hidden state ``[1, B*N, H]``."""
         x = torch.relu(self.fc1(inputs))
-        return self.rnn(x, hidden)
+        return run_gru(self.rnn, x, hidden)
 
     def forward(self, inputs: torch.Tensor, hidden: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         h, hidden = self.encode(inputs, hidden)

@@ -203,3 +203,21 @@ def test_env_configs_build(path):
 def test_every_map_has_a_config():
     names = {p.stem for p in CONFIG_DIR.glob("smax_*.yaml")}
     assert names == {f"smax_{m}" for m in SCENARIOS}
+
+
+@pytest.mark.parametrize("map_name", ["3m", "2s3z", "6h_vs_8z", "smacv2_10_units"])
+def test_observations_stay_within_the_declared_bound(map_name):
+    """uint8 replay storage relies on obs_bound: |obs| <= bound, up to the half code step that
+    Quantized8Codec saturates (SMACv2 spawns can start a unit just outside the map)."""
+    env = SMAXEnv(batch_size=16, map_name=map_name)
+    bound = env.get_env_info()["obs_bound"]
+    rng = np.random.default_rng(0)
+    largest = 0.0
+    for episode in range(2):
+        env.reset(episode)
+        for _ in range(env.episode_limit):
+            largest = max(largest, float(np.abs(env.get_obs()).max()))
+            _, done, _ = env.step(random_actions(env, rng))
+            if done.all():
+                break
+    assert 0.99 <= largest <= bound * (1 + 1 / 254)

@@ -1,0 +1,13 @@
+"""Pieces shared by the benchmark scripts."""
+from __future__ import annotations
+
+from typing import Any
+
+
+def fill_buffer(state: Any) -> None:
+    """Fill ``state.buffer`` (a run from run.build_run) to capacity with copies of one freshly
+    collected batch of training episodes, so that every stored byte is real data."""
+    batch = state.runner.run(test_mode=False)
+    buffer = state.buffer
+    while buffer.episodes_in_buffer < buffer.buffer_size:
+        buffer.insert_episode_batch(batch[: min(batch.batch_size, buffer.buffer_size - buffer.episodes_in_buffer)])
