@@ -71,7 +71,9 @@ def test_configs_hold_the_paper_rows(alg, mixer, option_mixer):
     assert (config["mixer"], config["option_mixer"]) == (mixer, option_mixer)
     shared = {"n_options": 4, "lr": 0.001, "optim_eps": 1e-5, "weight_decay": 1e-6, "grad_norm_clip": 10.0,
               "target_update_interval": 200, "gamma": 0.99, "batch_size": 32, "batch_size_run": 8,
-              "epsilon_start": 1.0, "epsilon_finish": 0.05, "mixer_init_scale": 0.001, "mixing_embed_dim": 64,
+              "epsilon_start": 1.0, "epsilon_finish": 0.05, "mixer_init_scale": 0.001,
               "option_value_loss": "advantage", "kappa": 0.1, "beta_omega": 1.0, "beta_lambda": 0.1}
     assert {key: config[key] for key in shared} == shared
+    # the paper's mixer size (Table 1/2); the quick start uses PyMARL's smaller mixers (docs/diomix.md)
+    assert config["mixing_embed_dim"] == (32 if alg == "diomix_quick" else 64)
     assert build_config(alg, "mpe_spread", ["beta_lambda=0", "option_value_loss=q"])["beta_lambda"] == 0.0

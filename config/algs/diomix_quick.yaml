@@ -1,5 +1,7 @@
-# DIOMIX quick start for smax_3m on a few CPU cores: diomix.yaml with a small agent, a short
-# epsilon anneal and 16x more frequent updates (these override the env rows of config/envs/smax_3m.yaml).
+# DIOMIX quick start for smax_3m on a few CPU cores: diomix.yaml with a small agent, PyMARL's
+# mixer sizes (hypernet 64, mixing 32), a short epsilon anneal and 16x more frequent updates
+# (these override the env rows of config/envs/smax_3m.yaml). Measured in docs/diomix.md:
+# >= 90 % test win rate within 500k env steps (9 min on 2 cores).
 # kappa and the betas are not given by the paper: defaults measured in docs/diomix.md.
 name: diomix_quick
 mac: option_mac
@@ -7,8 +9,8 @@ agent: option_rnn
 learner: option_q_learner
 mixer: qmix
 option_mixer: ""
-mixing_embed_dim: 64
-hypernet_embed: 256
+mixing_embed_dim: 32
+hypernet_embed: 64
 mixer_init_scale: 0.001
 n_options: 4
 option_value_loss: advantage
@@ -36,7 +38,7 @@ gamma: 0.99
 double_q: true
 rnn_hidden_dim: 64
 epsilon_anneal_time: 20000
-t_max: 300000
+t_max: 500000
 test_interval: 20000
 test_nepisode: 32
 log_interval: 20000
