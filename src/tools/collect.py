@@ -1,13 +1,15 @@
 """Collect every sacred run under ``results/sacred/`` into one tidy CSV and a summary table.
 
     python src/tools/collect.py [--results results] [--out results/collected] [--keys beta_lambda,...]
+        [--metrics test_option_duration_mean,...] [--last 3]
 
 ``runs.csv`` has one row per logged value: alg, env, map, seed, t_env, metric, value, run (the
 sacred dir relative to results/sacred), then one column per *variant key*: a config key whose
 value differs between runs of the same (alg, env, map), seed aside (e.g. ``beta_lambda`` in the
 figure 6c ablation), plus the ``--keys`` asked for. ``summary.csv`` (also printed) has, per (alg,
 env, map, variant), the median and 25/75 percentiles over seeds of the final test return and win
-rate. Only COMPLETED training runs count (no ``evaluate=True`` records); where one seed of a
+rate (and of any ``--metrics``), a run's final value being the mean of its last ``--last`` test
+phases (default 1). Only COMPLETED training runs count (no ``evaluate=True`` records); where one seed of a
 variant completed more than once, the newest record is kept.
 """
 from __future__ import annotations
@@ -112,9 +114,13 @@ def tidy_rows(records: list[Record], keys: list[str]) -> list[dict[str, Any]]:
     return rows
 
 
-def summarise(records: list[Record], keys: list[str]) -> list[dict[str, Any]]:
+def summarise(records: list[Record], keys: list[str], metrics: dict[str, str] | None = None,
+              last: int = 1) -> list[dict[str, Any]]:
     """Per (alg, env, map, variant): seeds, median t_env of the last test, and median / 25th /
-    75th percentile over seeds of the final test return and win rate ("" where not logged)."""
+    75th percentile over seeds of each run's final value of every ``metrics`` entry (short name
+    -> metric; default: test return and win rate), a run's final value being the mean of its
+    ``last`` logged values ("" where not logged)."""
+    metrics = metrics or FINAL_METRICS
     groups: dict[tuple, list[Record]] = {}
     for record in records:
         flat = record.flat_config
@@ -126,12 +132,22 @@ def summarise(records: list[Record], keys: list[str]) -> list[dict[str, Any]]:
         last_steps = [m.metrics[FINAL_METRICS["test_return"]]["steps"][-1] for m in members
                       if m.metrics.get(FINAL_METRICS["test_return"], {}).get("steps")]
         row["t_env"] = int(np.median(last_steps)) if last_steps else ""
-        for short, metric in FINAL_METRICS.items():
-            finals = [m.metrics[metric]["values"][-1] for m in members if m.metrics.get(metric, {}).get("values")]
+        for short, metric in metrics.items():
+            finals = [np.mean(m.metrics[metric]["values"][-last:]) for m in members
+                      if m.metrics.get(metric, {}).get("values")]
             p25, median, p75 = np.percentile(finals, [25, 50, 75]) if finals else ("", "", "")
             row.update({f"{short}_median": median, f"{short}_p25": p25, f"{short}_p75": p75})
         rows.append(row)
     return rows
+
+
+def parse_metrics(text: str) -> dict[str, str]:
+    """``--metrics`` ``short=metric,...`` (or bare metric names) after the default two."""
+    extra = {}
+    for item in filter(None, text.split(",")):
+        short, _, metric = item.partition("=")
+        extra[short if metric else short.removeprefix("test_").removesuffix("_mean")] = metric or short
+    return {**FINAL_METRICS, **extra}
 
 
 def write_csv(path: Path, rows: list[dict[str, Any]], columns: list[str]) -> Path:
@@ -160,7 +176,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--results", type=Path, default=Path("results"), help="the local_results_path of the runs")
     parser.add_argument("--out", type=Path, default=None, help="output folder (default: RESULTS/collected)")
     parser.add_argument("--keys", default="", help="comma-separated config keys to add as columns (dotted for env_args)")
+    parser.add_argument("--metrics", default="", help="more summary metrics, comma-separated, as metric or short=metric "
+                        "(e.g. test_option_duration_mean)")
+    parser.add_argument("--last", type=int, default=1, help="a run's final value: the mean of its last N logged values")
     args = parser.parse_args(argv)
+    if args.last < 1:
+        print(f"--last must be >= 1, got {args.last}", file=sys.stderr)
+        return 2
+    metrics = parse_metrics(args.metrics)
     out = args.out or args.results / "collected"
     records = read_records(args.results)
     if not records:
@@ -170,8 +193,8 @@ def main(argv: list[str] | None = None) -> int:
     records = latest_per_seed(records, keys)
     runs = write_csv(out / "runs.csv", tidy_rows(records, keys), TIDY_COLUMNS + keys)
     summary_columns = ["alg", "env", "map", *keys, "seeds", "t_env"] + [
-        f"{short}_{stat}" for short in FINAL_METRICS for stat in ("median", "p25", "p75")]
-    summary_rows = summarise(records, keys)
+        f"{short}_{stat}" for short in metrics for stat in ("median", "p25", "p75")]
+    summary_rows = summarise(records, keys, metrics, args.last)
     summary = write_csv(out / "summary.csv", summary_rows, summary_columns)
     print(format_table(summary_rows, summary_columns))
     print(f"\n{len(records)} runs -> {runs} and {summary}")

@@ -89,3 +89,19 @@ def test_keys_adds_columns_and_default_out(results):
 def test_no_runs_is_an_error(tmp_path, capsys):
     assert main(["--results", str(tmp_path)]) == 1
     assert "no completed runs" in capsys.readouterr().err
+
+
+def test_last_phases_and_extra_metrics(results, tmp_path):
+    out = tmp_path / "collected"
+    assert main(["--results", str(results), "--out", str(out), "--last", "2", "--metrics", "ret=test_return_mean"]) == 0
+    summary = {(r["alg"], r["beta_lambda"]): r for r in read(out / "summary.csv")}
+    q = summary[("qmix", "")]
+    # seed s's last two returns are 0.5 and s + 1: means 0.75, 1.25, ..., 2.75
+    assert [float(q[f"test_return_{s}"]) for s in ("median", "p25", "p75")] == [1.75, 1.25, 2.25]
+    assert float(q["ret_median"]) == 1.75
+    # won: 0 and (s + 1) / 10
+    assert float(q["test_won_median"]) == pytest.approx(0.15)
+    assert main(["--results", str(results), "--out", str(out), "--metrics", "test_option_duration_mean"]) == 0
+    row = read(out / "summary.csv")[0]
+    assert "option_duration_median" in row and row["option_duration_median"] == ""
+    assert main(["--results", str(results), "--last", "0"]) == 2
