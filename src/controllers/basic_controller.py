@@ -51,9 +51,7 @@ class BasicMAC:
     def forward(self, ep_batch: EpisodeBatch, t: int | None = None) -> torch.Tensor:
         """Q-values: ``[B, N, A]`` at step ``t`` (hidden state carried), or ``[B, T, N, A]`` for
         the whole sequence when ``t`` is None (hidden state from ``init_hidden``)."""
-        inputs = self._build_inputs(ep_batch, t)
-        b, steps = inputs.shape[:2]
-        flat = inputs.transpose(1, 2).reshape(b * self.n_agents, steps, -1)
+        flat, b, steps = self._build_inputs(ep_batch, t)
         q, self.hidden_states = self.agent(flat, self.hidden_states)
         q = q.view(b, self.n_agents, steps, -1).transpose(1, 2)
         return q[:, 0] if t is not None else q
@@ -70,23 +68,28 @@ class BasicMAC:
     def to(self, device: torch.device) -> None:
         self.agent.to(device)
 
-    def _build_inputs(self, batch: EpisodeBatch, t: int | None) -> torch.Tensor:
+    def _build_inputs(self, batch: EpisodeBatch, t: int | None) -> tuple[torch.Tensor, int, int]:
+        """Agent inputs ``[B * N, T, input_dim]`` (row b * N + i: agent i of episode b, the
+        layout the GRU runs over) for step ``t`` (T = 1) or the whole sequence, and ``(B, T)``.
+
+        Each part is laid out agent-major before the one concatenation, so no further copy is
+        needed (on 27m_vs_30m one copy of a 32-episode batch's inputs is ~0.27 GiB)."""
         ts = slice(None) if t is None else slice(t, t + 1)
-        obs = batch["obs"][:, ts]
-        b, steps = obs.shape[:2]
+        obs = batch["obs"][:, ts].transpose(1, 2)
+        b, n, steps = obs.shape[:3]
         parts = [obs]
         if self.args.obs_last_action:
-            onehot = batch["actions_onehot"]
+            onehot = batch["actions_onehot"].transpose(1, 2)
             if t is None:
-                parts.append(torch.cat([torch.zeros_like(onehot[:, :1]), onehot[:, :-1]], dim=1))
+                parts.append(torch.cat([torch.zeros_like(onehot[:, :, :1]), onehot[:, :, :-1]], dim=2))
             elif t == 0:
-                parts.append(torch.zeros_like(onehot[:, :1]))
+                parts.append(torch.zeros_like(onehot[:, :, :1]))
             else:
-                parts.append(onehot[:, t - 1 : t])
+                parts.append(onehot[:, :, t - 1 : t])
         if self.args.obs_agent_id:
-            eye = torch.eye(self.n_agents, device=obs.device)
-            parts.append(eye.expand(b, steps, -1, -1))
-        return torch.cat(parts, dim=-1)
+            eye = torch.eye(n, device=obs.device).view(1, n, 1, n)
+            parts.append(eye.expand(b, n, steps, n))
+        return torch.cat(parts, dim=-1).view(b * n, steps, -1), b, steps
 
     def _get_input_shape(self, scheme: dict) -> int:
         shape = scheme["obs"]["vshape"][0]

@@ -52,9 +52,7 @@ class LDSAMAC(BasicMAC):
         """LDSAOutput with fields laid out per batch: ``q [B, (T,) N, A]``, ``logits`` and
         ``selection [B, (T,) N, K]`` (no T axis when ``t`` is given), and the carried
         ``hidden [1, B*N, 2H]``; also kept as ``last_output``."""
-        inputs = self._build_inputs(ep_batch, t)
-        b, steps = inputs.shape[:2]
-        flat = inputs.transpose(1, 2).reshape(b * self.n_agents, steps, -1)
+        flat, b, steps = self._build_inputs(ep_batch, t)
         out = self.agent(flat, self.hidden_states, test_mode)
         self.hidden_states = out.hidden
 
