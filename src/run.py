@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import os
 import random
 import time
 from dataclasses import asdict, dataclass
@@ -109,6 +110,15 @@ def load_networks(state: Run, checkpoint_path: str, load_step: int) -> Path:
     return path
 
 
+def run_token(config: dict[str, Any], sacred_run) -> str:
+    """The run's name under models/, tb_logs/ and option_traces/: alg, env, seed, start time,
+    and the sacred run id (``_p<pid>`` without sacred), so that runs of one sweep that start in
+    the same second never share a directory (their sacred ids differ within their results path)."""
+    run_id = getattr(sacred_run, "_id", None)
+    suffix = f"r{run_id}" if run_id is not None else f"p{os.getpid()}"
+    return f"{config['name']}_{env_label(config)}_seed{config['seed']}_{datetime.now():%Y-%m-%d_%H-%M-%S}_{suffix}"
+
+
 def run(sacred_run, config: dict[str, Any]) -> dict[str, float]:
     """Train (or, with ``evaluate``, only test) as configured; returns the last test stats
     (and, after training, ``env_steps_per_s``, ``collect_seconds``, ``train_seconds``)."""
@@ -118,7 +128,7 @@ def run(sacred_run, config: dict[str, Any]) -> dict[str, float]:
     if resume_path is not None:
         token = resume_path.parent.name
     else:
-        token = f"{config['name']}_{env_label(config)}_seed{config['seed']}_{datetime.now():%Y-%m-%d_%H-%M-%S}"
+        token = run_token(config, sacred_run)
     logger = Logger(console)
     logger.setup_sacred(sacred_run)
     state = build_run(config, logger, token)

@@ -1,5 +1,6 @@
 """End to end through the command line entry point: train, record, checkpoint, evaluate."""
 import json
+import os
 from pathlib import Path
 
 import pytest
@@ -115,3 +116,19 @@ def test_compact_observations_fit_where_float32_does_not_and_need_a_bounded_env(
     assert "config key 'buffer_obs_dtype': buffer_obs_dtype 'uint8' needs an env that declares obs_bound" in capsys.readouterr().err
     assert main(["--config=qmix", "--env-config=smax_3m", "with", "buffer_obs_dtype=int4"]) == 2
     assert "must be one of ['float32', 'float16', 'uint8'], got 'int4'" in capsys.readouterr().err
+
+
+def test_runs_of_one_config_started_together_get_their_own_directories(tmp_path):
+    from types import SimpleNamespace
+
+    from run import run_token
+
+    config = {"name": "qmix", "env": "mpe_spread", "env_args": {}, "seed": 0}
+    assert run_token(config, SimpleNamespace(_id=5)).endswith("_r5")
+    assert run_token(config, None).endswith(f"_p{os.getpid()}")
+    results = tmp_path / "results"
+    for _ in range(2):
+        assert main(["--config=qmix", "--env-config=mpe_spread", "with", *TINY, f"local_results_path={results}"]) == 0
+    tokens = sorted(p.name for p in (results / "models").iterdir())
+    assert len(tokens) == 2 and tokens[0].endswith("_r1") and tokens[1].endswith("_r2")
+    assert len(list((results / "tb_logs").iterdir())) == 2
