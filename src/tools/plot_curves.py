@@ -3,6 +3,11 @@
     python src/tools/plot_curves.py --csv results/collected/runs.csv --metric test_return_mean \
         [--envs smax_2s3z,smax_5m_vs_6m] [--algs diomix,ldsa,qmix,vdn] [--group-by beta_lambda] \
         [--where option_value_loss=q] --out docs/figures/NAME
+    python src/tools/plot_curves.py --results results --metric test_return_mean ... --out docs/figures/NAME
+
+With ``--results`` it first collects the sacred records there (``collect.py``, with the
+``--group-by`` and ``--where`` columns as ``--keys``) and plots from that runs.csv: results to
+curves in one command.
 
 One panel per env (``smax_2s3z``: env + map, as the env configs are named), one line per alg (or
 per alg and value of the ``--group-by`` column, for the ablations): the median over seeds against
@@ -23,6 +28,8 @@ import numpy as np
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
+
+from tools.collect import main as collect_main  # noqa: E402
 
 Curves = dict[str, dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]]
 
@@ -122,6 +129,8 @@ def main(argv: list[str] | None = None) -> int:
     """Draw the figure the flags describe; 0 on success, 2 for a missing file, column or env."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--csv", type=Path, default=Path("results/collected/runs.csv"))
+    parser.add_argument("--results", type=Path, default=None,
+                        help="collect this local_results_path first (into RESULTS/collected) and plot its runs.csv")
     parser.add_argument("--metric", default="test_return_mean")
     parser.add_argument("--envs", default="", help="comma-separated panels, e.g. smax_2s3z,smax_5m_vs_6m (default: all)")
     parser.add_argument("--algs", default="", help="comma-separated algs to draw, in legend order (default: all)")
@@ -132,6 +141,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     where = dict(item.split("=", 1) for item in args.where)
     algs = [a for a in args.algs.split(",") if a]
+    if args.results is not None:
+        keys = ",".join(k for k in [args.group_by, *where] if k)
+        if collect_main(["--results", str(args.results), "--keys", keys]) != 0:
+            return 2
+        args.csv = args.results / "collected" / "runs.csv"
     try:
         curves = keep_algs(read_curves(args.csv, args.metric, args.group_by, where), algs)
         paths = plot(curves, args.metric, args.out, [e for e in args.envs.split(",") if e], algs, args.title)

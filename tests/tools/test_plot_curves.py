@@ -67,3 +67,21 @@ def test_unknown_env_is_an_error(runs_csv, tmp_path, capsys):
     assert main(["--csv", str(runs_csv), "--envs", "smax_8m", "--out", str(tmp_path / "x")]) == 2
     assert "smax_8m" in capsys.readouterr().err
     assert not (tmp_path / "x.png").exists()
+
+
+def test_results_to_curves_in_one_command(tmp_path, capsys):
+    from test_collect import SMAX_ARGS, write_run
+
+    results = tmp_path / "results"
+    for seed in range(3):
+        write_run(results, seed + 1, "diomix", "smax", seed, [0.0, 1.0 + seed, 2.0], env_args=SMAX_ARGS, beta_lambda=0.1)
+        write_run(results, seed + 4, "diomix", "smax", seed, [0.0, 0.5, 1.0], env_args=SMAX_ARGS, beta_lambda=0.0)
+    out = tmp_path / "fig"
+    assert main(["--results", str(results), "--metric", "test_return_mean", "--group-by", "beta_lambda",
+                 "--out", str(out)]) == 0
+    assert (results / "collected" / "runs.csv").is_file()
+    assert out.with_suffix(".png").stat().st_size > 5000
+    curves = read_curves(results / "collected" / "runs.csv", "test_return_mean", "beta_lambda")
+    assert set(curves["smax_3m"]) == {"diomix beta_lambda=0.1", "diomix beta_lambda=0.0"}
+    assert main(["--results", str(tmp_path / "empty"), "--out", str(out)]) == 2
+    assert "no completed runs" in capsys.readouterr().err
