@@ -29,6 +29,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 
+# Run as a script, this file's folder heads sys.path; the project's modules live one level up.
+SRC_DIR = Path(__file__).resolve().parents[1]
+if str(SRC_DIR) not in sys.path:
+    sys.path.insert(0, str(SRC_DIR))
+
 from tools.collect import main as collect_main  # noqa: E402
 
 Curves = dict[str, dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]]

@@ -85,3 +85,13 @@ def test_results_to_curves_in_one_command(tmp_path, capsys):
     assert set(curves["smax_3m"]) == {"diomix beta_lambda=0.1", "diomix beta_lambda=0.0"}
     assert main(["--results", str(tmp_path / "empty"), "--out", str(out)]) == 2
     assert "no completed runs" in capsys.readouterr().err
+
+
+def test_runs_as_a_script():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[2] / "src" / "tools" / "plot_curves.py"
+    done = subprocess.run([sys.executable, str(script), "--help"], capture_output=True, text=True)
+    assert done.returncode == 0 and "--results" in done.stdout
