@@ -6,6 +6,7 @@ from pathlib import Path
 import pytest
 
 from main import main
+from tests_support import completed_run_metrics
 from tools.plot_options import main as plot_main
 from utils.config import CONFIG_DIR, build_config
 
@@ -19,12 +20,7 @@ DIOMIX_STATS = ("loss", "loss_td", "loss_omega", "loss_lambda", "td_error_abs", 
 
 def finished_run(results: Path, label: str, alg: str) -> dict:
     """The metrics of the one completed run, after checking its DIOMIX stats and its traces."""
-    (run_dir,) = (p for p in (results / "sacred" / label / alg).iterdir() if p.name.isdigit())
-    assert json.loads((run_dir / "run.json").read_text())["status"] == "COMPLETED"
-    metrics = json.loads((run_dir / "metrics.json").read_text())
-    for key in DIOMIX_STATS:
-        assert key in metrics, key
-        assert all(v == v for v in metrics[key]["values"]), key  # no NaN
+    metrics = completed_run_metrics(results, label, alg, DIOMIX_STATS)
     assert metrics["test_return_mean"]["steps"][-1] >= 300
     assert all(v >= 1.0 for v in metrics["test_option_duration_mean"]["values"])
     usage = [metrics[f"test_option_usage_agent0_option{k}"]["values"][-1] for k in range(4)]

@@ -1,10 +1,10 @@
 """LDSA end to end through the command line entry point, on tiny budgets."""
-import json
 from pathlib import Path
 
 import pytest
 
 from main import main
+from tests_support import completed_run_metrics
 from utils.config import CONFIG_DIR
 
 TINY = ["t_max=300", "test_interval=150", "test_nepisode=4", "batch_size_run=2", "train_every=50", "batch_size=4",
@@ -14,12 +14,7 @@ LDSA_STATS = ("loss", "td_loss", "subtask_diversity", "selection_stability", "su
 
 
 def finished_metrics(results: Path, label: str, alg: str) -> dict:
-    (run_dir,) = (p for p in (results / "sacred" / label / alg).iterdir() if p.name.isdigit())
-    assert json.loads((run_dir / "run.json").read_text())["status"] == "COMPLETED"
-    metrics = json.loads((run_dir / "metrics.json").read_text())
-    for key in LDSA_STATS:
-        assert key in metrics, key
-        assert all(v == v for v in metrics[key]["values"]), key  # no NaN
+    metrics = completed_run_metrics(results, label, alg, LDSA_STATS)
     assert metrics["test_return_mean"]["steps"][-1] >= 300
     assert all(0.25 <= v <= 1.0 for v in metrics["subtask_max_share"]["values"])  # 4 subtasks
     # the option analytics of every test phase see all 4 subtasks, used or not; shares sum to 1

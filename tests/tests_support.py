@@ -64,6 +64,34 @@ def make_args(**overrides) -> SimpleNamespace:
     return SimpleNamespace(**config)
 
 
+def build_learner(info: dict, **settings):
+    """``(learner, scheme, groups, preprocess)``: the ``mac`` and ``learner`` of the default config
+    with ``settings`` (registry names), for an env of ``info``, logging to a RecordingLogger."""
+    from controllers import REGISTRY as macs
+    from learners import REGISTRY as learners
+    from run import build_scheme
+
+    args = make_args(**{k: info[k] for k in ("n_agents", "n_actions", "obs_shape", "state_shape")}, **settings)
+    mac_cls = macs[args.mac]
+    scheme, groups, preprocess = build_scheme(info, mac_cls.extra_scheme)
+    mac = mac_cls(scheme, groups, args)
+    return learners[args.learner](mac, scheme, RecordingLogger(), args), scheme, groups, preprocess
+
+
+def completed_run_metrics(results, label: str, alg: str, keys) -> dict:
+    """metrics.json of the one sacred run under ``results/sacred/<label>/<alg>/``, after checking
+    that it COMPLETED and logged every one of ``keys`` without a NaN."""
+    import json
+
+    (run_dir,) = (p for p in (results / "sacred" / label / alg).iterdir() if p.name.isdigit())
+    assert json.loads((run_dir / "run.json").read_text())["status"] == "COMPLETED"
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    for key in keys:
+        assert key in metrics, key
+        assert all(v == v for v in metrics[key]["values"]), key  # no NaN
+    return metrics
+
+
 class RecordingLogger:
     """Logger stand-in that keeps every logged stat."""
 

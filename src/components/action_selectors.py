@@ -10,8 +10,8 @@ from components.epsilon_schedules import DecayThenFlatSchedule
 class EpsilonGreedyActionSelector:
     """Epsilon-greedy over available actions; epsilon follows a linear schedule in env steps.
 
-    ``select(values [B, N, A], avail [B, N, A], t_env, test_mode) -> actions [B, N] long`` (on
-    the CPU). Random choices are uniform over each agent's available actions; test mode is
+    ``select(values [B, N, A], avail [B, N, A] or None, t_env, test_mode) -> actions [B, N] long``
+    (on the CPU; ``avail`` None: every choice is available, as for options). Random choices are uniform over each agent's available actions; test mode is
     greedy. The choice runs in numpy: at rollout sizes a torch op costs 5-15 us of dispatch on a
     CPU, a numpy op ~1 us, and the runner hands the actions to a numpy env anyway. Random draws
     come from numpy's global RNG (seeded by the run and saved in its checkpoints) unless ``rng``
@@ -23,9 +23,9 @@ class EpsilonGreedyActionSelector:
         self.epsilon = self.schedule.eval(0)
         self.rng = rng
 
-    def select(self, values: torch.Tensor, avail: torch.Tensor, t_env: int, test_mode: bool = False) -> torch.Tensor:
+    def select(self, values: torch.Tensor, avail: torch.Tensor | None, t_env: int, test_mode: bool = False) -> torch.Tensor:
         q = values.detach().cpu().numpy()
-        unavailable = avail.cpu().numpy() == 0
+        unavailable = np.zeros(q.shape, dtype=bool) if avail is None else avail.cpu().numpy() == 0
         greedy = np.where(unavailable, -np.inf, q).argmax(axis=-1)
         if test_mode:
             return torch.from_numpy(greedy)

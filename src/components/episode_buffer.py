@@ -120,15 +120,24 @@ class EpisodeBatch:
         return cached[1]
 
     def __getitem__(self, item: str | int | slice | np.ndarray | list) -> Any:
-        """A field by name, or a sub-batch of episodes by index/slice (sharing no storage)."""
+        """A field by name, or a sub-batch of episodes by index/slice (a view of a slice's
+        storage, a copy for index arrays)."""
         if isinstance(item, str):
             return self.data[item]
         if isinstance(item, int):
             item = slice(item, item + 1)
-        new_data = {k: v[item] for k, v in self.data.items()}
-        size = next(iter(new_data.values())).shape[0]
-        return EpisodeBatch(self.scheme, self.groups, size, self.max_seq_length, data=new_data,
+        return self._episodes(item, self.max_seq_length)
+
+    def _episodes(self, index: slice | np.ndarray | list | torch.Tensor, length: int) -> "EpisodeBatch":
+        """Episodes ``index``, their first ``length`` slots, as a batch (fields through ``_read``)."""
+        data = {k: self._read(k, v[index, :length]) for k, v in self.data.items()}
+        size = next(iter(data.values())).shape[0]
+        return EpisodeBatch(self.scheme, self.groups, size, length, data=data,
                             preprocess=self.preprocess, device=self.device)
+
+    def _read(self, field: str, stored: torch.Tensor) -> torch.Tensor:
+        """A field's slice as the scheme's dtype: stored as such here (ReplayBuffer decodes)."""
+        return stored
 
     def max_t_filled(self) -> int:
         """Number of time slots needed to hold every transition plus the final observation."""
@@ -192,16 +201,8 @@ class ReplayBuffer(EpisodeBatch):
         self.buffer_index = int((self.buffer_index + n) % self.buffer_size)
         self.episodes_in_buffer = min(self.episodes_in_buffer + n, self.buffer_size)
 
-    def __getitem__(self, item: str | int | slice | np.ndarray | list) -> Any:
-        """The stored tensor of a field by name, or decoded episodes by index/slice."""
-        if isinstance(item, str):
-            return self.data[item]
-        if isinstance(item, int):
-            item = slice(item, item + 1)
-        new_data = {k: self.codecs[k].decode(v[item]) for k, v in self.data.items()}
-        size = next(iter(new_data.values())).shape[0]
-        return EpisodeBatch(self.scheme, self.groups, size, self.max_seq_length, data=new_data,
-                            preprocess=self.preprocess, device=self.device)
+    def _read(self, field: str, stored: torch.Tensor) -> torch.Tensor:
+        return self.codecs[field].decode(stored)
 
     def can_sample(self, batch_size: int) -> bool:
         return self.episodes_in_buffer >= batch_size
@@ -213,9 +214,7 @@ class ReplayBuffer(EpisodeBatch):
             raise ValueError(f"cannot sample {batch_size} episodes from {self.episodes_in_buffer}")
         chosen = torch.as_tensor(self.rng.choice(self.episodes_in_buffer, size=batch_size, replace=False), device=self.device)
         length = int(self.data["filled"][chosen, :, 0].sum(1).max().item()) + 1
-        data = {k: self.codecs[k].decode(v[chosen, :length]) for k, v in self.data.items()}
-        return EpisodeBatch(self.scheme, self.groups, batch_size, length, data=data,
-                            preprocess=self.preprocess, device=self.device)
+        return self._episodes(chosen, length)
 
     def state_dict(self) -> dict[str, Any]:
         """Stored episodes (only the filled slots), ring position and sampling RNG state."""

@@ -36,6 +36,8 @@ class BasicMAC:
             args.epsilon_start, args.epsilon_finish, args.epsilon_anneal_time
         )
         self.hidden_states: torch.Tensor | None = None
+        # agent-id one-hots [1, N, 1, N], built once (expanded, never copied, per call)
+        self.agent_ids = torch.eye(self.n_agents).view(1, self.n_agents, 1, self.n_agents)
 
     def _build_agent(self) -> nn.Module:
         return agent_registry[self.args.agent](
@@ -67,6 +69,7 @@ class BasicMAC:
 
     def to(self, device: torch.device) -> None:
         self.agent.to(device)
+        self.agent_ids = self.agent_ids.to(device)
 
     def _build_inputs(self, batch: EpisodeBatch, t: int | None) -> tuple[torch.Tensor, int, int]:
         """Agent inputs ``[B * N, T, input_dim]`` (row b * N + i: agent i of episode b, the
@@ -87,8 +90,7 @@ class BasicMAC:
             else:
                 parts.append(onehot[:, :, t - 1 : t])
         if self.args.obs_agent_id:
-            eye = torch.eye(n, device=obs.device).view(1, n, 1, n)
-            parts.append(eye.expand(b, n, steps, n))
+            parts.append(self.agent_ids.expand(b, n, steps, n))
         return torch.cat(parts, dim=-1).view(b * n, steps, -1), b, steps
 
     def _get_input_shape(self, scheme: dict) -> int:

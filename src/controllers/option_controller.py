@@ -62,7 +62,7 @@ class OptionMAC(BasicMAC):
             prev = ep_batch["options"][:, t_ep - 1, :, 0]
         q_running = torch.gather(q_actions, 2, prev[..., None, None].expand(-1, -1, 1, self.n_actions)).squeeze(2)
         actions = self.action_selector.select(q_running, ep_batch["avail_actions"][:, t_ep], t_env, test_mode)
-        options = self.option_selector.select(q_options, torch.ones_like(q_options), t_env, test_mode)
+        options = self.option_selector.select(q_options, None, t_env, test_mode)
         ep_batch.update({"prev_options": prev, "options": options}, ts=t_ep)
         return actions
 

@@ -38,3 +38,12 @@ def test_exploration_rate_follows_epsilon_and_rng_is_reproducible():
     assert torch.equal(first, again) and first.dtype == torch.int64
     # greedy is action 3; a random choice is 3 a quarter of the time: P(not 3) = 0.5 * 3/4
     assert abs((first != 3).float().mean().item() - 0.375) < 0.03
+
+
+def test_no_mask_means_every_choice_is_available():
+    selector = EpsilonGreedyActionSelector(1.0, 1.0, 1, rng=np.random.RandomState(1))
+    q = torch.zeros(4000, 1, 4)
+    q[..., 2] = 1.0
+    assert selector.select(q, None, t_env=0, test_mode=True).unique().tolist() == [2]
+    counts = torch.bincount(selector.select(q, None, t_env=0).flatten(), minlength=4).float() / 4000
+    assert torch.allclose(counts, torch.full((4,), 0.25), atol=0.03)

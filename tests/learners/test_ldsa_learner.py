@@ -6,10 +6,8 @@ import pytest
 import torch
 
 from components.episode_buffer import EpisodeBatch
-from controllers.ldsa_controller import LDSAMAC
-from learners.ldsa_learner import LDSALearner, selection_stability, subtask_diversity
-from run import build_scheme
-from tests_support import RecordingLogger, TINY_INFO, make_args, random_batch
+from learners.ldsa_learner import selection_stability, subtask_diversity
+from tests_support import TINY_INFO, build_learner, random_batch
 
 INFO = TINY_INFO
 
@@ -18,11 +16,7 @@ def make_learner(**overrides):
     settings = dict(rnn_hidden_dim=8, subtask_dim=4, n_subtasks=3, mixing_embed_dim=8, hypernet_embed=16,
                     learner_log_interval=0, mac="ldsa_mac", agent="ldsa", learner="ldsa_learner")
     settings.update(overrides)
-    args = make_args(**{k: INFO[k] for k in ("n_agents", "n_actions", "obs_shape", "state_shape")}, **settings)
-    scheme, groups, preprocess = build_scheme(INFO, LDSAMAC.extra_scheme)
-    mac = LDSAMAC(scheme, groups, args)
-    learner = LDSALearner(mac, scheme, RecordingLogger(), args)
-    return learner, scheme, groups, preprocess
+    return build_learner(INFO, **settings)
 
 
 def make_batch(scheme, groups, preprocess, seed=0, lengths=(3, 2)):

@@ -5,12 +5,9 @@ import pytest
 import torch
 
 from components.episode_buffer import EpisodeBatch
-from controllers.option_controller import OptionMAC
-from learners import REGISTRY
 from learners.option_losses import individual_option_advantage, option_kl_loss_eq5
 from modules.mixers.vdn_state import VDNStateMixer
-from run import build_scheme
-from tests_support import RecordingLogger, make_args
+from tests_support import build_learner, make_args
 
 INFO = {"n_agents": 2, "n_actions": 3, "obs_shape": 4, "state_shape": 5, "episode_limit": 3}
 LENGTHS = (3, 2)  # episode 0 is truncated by the time limit (bootstraps), episode 1 terminates
@@ -20,11 +17,7 @@ def make_learner(**overrides):
     settings = dict(mac="option_mac", agent="option_rnn", learner="option_q_learner", n_options=2, rnn_hidden_dim=16,
                     mixing_embed_dim=8, hypernet_embed=16, learner_log_interval=0)
     settings.update(overrides)
-    args = make_args(**{k: INFO[k] for k in ("n_agents", "n_actions", "obs_shape", "state_shape")}, **settings)
-    scheme, groups, preprocess = build_scheme(INFO, OptionMAC.extra_scheme)
-    mac = OptionMAC(scheme, groups, args)
-    learner = REGISTRY[args.learner](mac, scheme, RecordingLogger(), args)
-    return learner, scheme, groups, preprocess
+    return build_learner(INFO, **settings)
 
 
 def make_batch(scheme, groups, preprocess, seed=0) -> EpisodeBatch:

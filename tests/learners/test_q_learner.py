@@ -5,10 +5,7 @@ import pytest
 import torch
 
 from components.episode_buffer import EpisodeBatch
-from controllers.basic_controller import BasicMAC
-from learners.q_learner import QLearner
-from run import build_scheme
-from tests_support import RecordingLogger, TINY_INFO, make_args, random_batch
+from tests_support import TINY_INFO, build_learner, random_batch
 
 INFO = TINY_INFO
 
@@ -16,11 +13,7 @@ INFO = TINY_INFO
 def make_learner(**overrides):
     settings = dict(rnn_hidden_dim=16, mixing_embed_dim=8, hypernet_embed=16, learner_log_interval=0)
     settings.update(overrides)
-    args = make_args(**{k: INFO[k] for k in ("n_agents", "n_actions", "obs_shape", "state_shape")}, **settings)
-    scheme, groups, preprocess = build_scheme(INFO, {})
-    mac = BasicMAC(scheme, groups, args)
-    learner = QLearner(mac, scheme, RecordingLogger(), args)
-    return learner, scheme, groups, preprocess
+    return build_learner(INFO, **settings)
 
 
 def make_batch(scheme, groups, preprocess, seed=0, lengths=(3, 2)):
