@@ -227,7 +227,8 @@ def run_test(runner, logger: Logger, token: str = "") -> dict[str, float]:
     field = runner.mac.executing_option_field
     if field is not None:
         info = runner.get_env_info()
-        for key, value in batch_option_stats(batch, field, runner.mac.n_options, info["n_actions"]).items():
+        for key, value in batch_option_stats(batch, field, runner.mac.n_options, info["n_actions"],
+                                             runner.mac.first_policy_step).items():
             logger.log_stat(f"test_{key}", value, runner.t_env)
         n_trace = runner.args.option_trace_episodes
         if token and n_trace > 0:

@@ -25,7 +25,7 @@ option_epsilon_start: -1.0
 option_epsilon_finish: -1.0
 option_epsilon_anneal_time: -1
 batch_size_run: 8
-train_every: 64
+train_every: 64                # env row: 16x more updates than the paper's cadence, for the quick start
 updates_per_train: 1
 batch_size: 32
 lr: 0.001
@@ -36,9 +36,9 @@ grad_norm_clip: 10.0
 target_update_interval: 200
 gamma: 0.99
 double_q: true
-rnn_hidden_dim: 64
-epsilon_anneal_time: 20000
-t_max: 500000
-test_interval: 20000
-test_nepisode: 32
+rnn_hidden_dim: 64             # env row: a small agent, for the quick start
+epsilon_anneal_time: 20000     # env row: a short anneal, for the quick start
+t_max: 500000                  # env row: the quick start's budget
+test_interval: 20000           # env row: more test phases in the short budget
+test_nepisode: 32              # env row: as the env rows, stated with the budget
 log_interval: 20000

@@ -16,7 +16,6 @@ obs_agent_id: true
 epsilon_start: 1.0
 epsilon_finish: 0.05
 batch_size_run: 8
-train_every: 1024
 updates_per_train: 1
 batch_size: 32
 lr: 0.001

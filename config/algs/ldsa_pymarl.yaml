@@ -15,15 +15,15 @@ mixer: qmix
 mixing_embed_dim: 32
 hypernet_embed: 64
 mixer_init_scale: 0.001
-rnn_hidden_dim: 64
+rnn_hidden_dim: 64             # env row: the authors' PyMARL agent size
 obs_last_action: true
 obs_agent_id: true
 epsilon_start: 1.0
 epsilon_finish: 0.05
-epsilon_anneal_time: 50000
-buffer_size: 5000
+epsilon_anneal_time: 50000     # env row: the authors' PyMARL anneal
+buffer_size: 5000              # env row: the authors' PyMARL buffer
 batch_size_run: 1
-train_every: 64
+train_every: 64                # env row: about one update per SMAC episode, as PyMARL
 updates_per_train: 1
 batch_size: 32
 lr: 0.0005

@@ -24,6 +24,9 @@ class BasicMAC:
     # The batch field holding, per step, the option (DIOMIX) or subtask (LDSA) that executes the
     # action, read by the option analytics and replays; None for plain action controllers.
     executing_option_field: str | None = None
+    # The first step of an episode whose executing option the policy chose (the analytics skip
+    # the earlier ones): 0, except where the first option is drawn at random (DIOMIX).
+    first_policy_step: int = 0
     n_options: int = 0
 
     def __init__(self, scheme: dict, groups: dict, args: SimpleNamespace):

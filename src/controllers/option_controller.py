@@ -37,6 +37,8 @@ class OptionMAC(BasicMAC):
     }
     # The field holding the option that executes the action at each step (read by the analytics).
     executing_option_field = "prev_options"
+    # o_{-1}, which executes step 0, is random, not chosen by the policy
+    first_policy_step = 1
 
     def __init__(self, scheme: dict, groups: dict, args: SimpleNamespace):
         self.n_options = args.n_options

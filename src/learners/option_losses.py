@@ -20,8 +20,9 @@ def one_step_targets(rewards: torch.Tensor, terminated: torch.Tensor, next_value
 def td_loss_eq6(q_tot: torch.Tensor, targets: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """L_TD (eq. 6): masked mean of ``(Q_tot_t - y_t)^2``; returns ``(loss, td_error [B, T])``.
 
-    ``q_tot = Phi(Q^i(h_t, o^i_{t-1}, u^i_t); s_t)`` and ``targets`` built from the target
-    networks at t+1 under o^i_t; both ``[B, T]``.
+    ``q_tot = Phi(Q^i(h_t, omega^i_t, u^i_t); s_t)`` with omega^i_t the option that executed
+    u^i_t, and ``targets`` built from the target networks at t+1 under omega^i_{t+1}, the
+    option that executes u^i_{t+1}; both ``[B, T]``.
     """
     td_error = q_tot - targets.detach()
     return masked_mean(td_error**2, mask), td_error
@@ -36,8 +37,10 @@ def individual_option_advantage(q_options: torch.Tensor) -> torch.Tensor:
 def option_advantage_loss_eq3(a_tot: torch.Tensor, targets: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """L_Omega (eq. 3): masked mean of ``(A_tot_t - y_t)^2``; returns ``(loss, td_error [B, T])``.
 
-    ``a_tot = Psi(A^i(h_t, o^i_t); s_t)`` and ``targets = r_t + gamma (1 - d_t)
-    PsiBar(ABar^i(hBar_{t+1}, o^i_{t+1}); s_{t+1})``; both ``[B, T]``.
+    ``a_tot = Psi(A^i(h_t, omega^i_t); s_t)`` with omega^i_t the option that executed u^i_t
+    (Algorithm 1's stored tuple), and ``targets = r_t + gamma (1 - d_t)
+    PsiBar(ABar^i(hBar_{t+1}, omega^i_{t+1}); s_{t+1})`` with omega^i_{t+1} the option chosen at t,
+    which executes u^i_{t+1}; both ``[B, T]``.
     """
     td_error = a_tot - targets.detach()
     return masked_mean(td_error**2, mask), td_error

@@ -39,16 +39,21 @@ class OptionQLearner(QLearner):
     over the OptionMAC's agent, Phi (``mixer``) and Psi (``option_mixer``); one target copy of
     all three, synced every ``target_update_interval`` updates as QLearner does.
 
-    Per transition t of a batch ``[B, T+1]`` (o_{t-1} = ``prev_options[t]``, o_t = ``options[t]``):
-      L_TD     (eq. 6): Phi(Q^i(h_t, o_{t-1}, u_t); s_t) vs
-                        r_t + gamma (1-d_t) PhiBar(QBar^i(hBar_{t+1}, o_t, u*_{t+1}); s_{t+1}),
+    Per transition t of a batch ``[B, T+1]``, in Algorithm 1's tuple (tau_t, omega_t, u_t, r_t,
+    tau_{t+1}) where omega_t = ``prev_options[t]`` executed u_t and omega_{t+1} = ``options[t]``
+    (chosen at t, line 8) executes u_{t+1}:
+      L_TD     (eq. 6): Phi(Q^i(h_t, omega_t, u_t); s_t) vs
+                        r_t + gamma (1-d_t) PhiBar(QBar^i(hBar_{t+1}, omega_{t+1}, u*_{t+1}); s_{t+1}),
                         u* = online argmax over available actions (double Q).
-      L_Omega  (eq. 3): Psi(A^i(h_t, o_t); s_t) vs r_t + gamma (1-d_t) PsiBar(ABar^i(hBar_{t+1}, o_{t+1}); s_{t+1});
-                        o_{t+1} is the stored option where t+1 is a transition, else (the final
-                        slot of a truncated episode) the online greedy option.
+      L_Omega  (eq. 3): Psi(A^i(h_t, omega_t); s_t) vs
+                        r_t + gamma (1-d_t) PsiBar(ABar^i(hBar_{t+1}, omega_{t+1}); s_{t+1}).
                         ``option_value_loss=q`` mixes Q_Omega^i instead of A^i (figure 7).
       L_lambda (eq. 5): sum_i KL(softmax(Q_Omega^i(h_t)/kappa) || softmax(Q_Omega^i(h_{t+1})/kappa))
                         over pairs of consecutive transitions of one episode.
+    Both TD terms read the same pairing, so omega_{t+1} always exists: it is stored at every
+    transition, the last one of a truncated episode included. Episodes may start mid-row (the
+    chunk unit): slot t+1 is then still t's own next slot, since each episode's final slot
+    (``filled = 0``) follows its last transition.
     """
 
     def __init__(self, mac, scheme: dict, logger, args: SimpleNamespace):
@@ -74,7 +79,8 @@ class OptionQLearner(QLearner):
         filled = batch["filled"][..., 0].float()
         mask = filled[:, :-1]
         states = batch["state"]
-        options = batch["options"]
+        executing = batch["prev_options"][:, :-1]
+        next_options = batch["options"][:, :-1]
 
         self.mac.init_hidden(batch.batch_size)
         q_actions, q_options = self.mac.forward(batch)
@@ -82,23 +88,20 @@ class OptionQLearner(QLearner):
             self.target_mac.init_hidden(batch.batch_size)
             target_q_actions, target_q_options = self.target_mac.forward(batch)
 
-        # L_TD (eq. 6): the action at t ran under o_{t-1}; the bootstrap at t+1 runs under o_t.
-        chosen_q = torch.gather(at_option(q_actions[:, :-1], batch["prev_options"][:, :-1]), 3,
-                                batch["actions"][:, :-1]).squeeze(3)
+        # L_TD (eq. 6): u_t ran under omega_t; the bootstrap at t+1 runs under omega_{t+1}.
+        chosen_q = torch.gather(at_option(q_actions[:, :-1], executing), 3, batch["actions"][:, :-1]).squeeze(3)
         with torch.no_grad():
-            next_q = at_option(target_q_actions[:, 1:], options[:, :-1])
-            chooser = at_option(q_actions.detach()[:, 1:], options[:, :-1]) if args.double_q else next_q
+            next_q = at_option(target_q_actions[:, 1:], next_options)
+            chooser = at_option(q_actions.detach()[:, 1:], next_options) if args.double_q else next_q
             next_q = torch.gather(next_q, 3, greedy_actions(chooser, batch["avail_actions"][:, 1:])).squeeze(3)
             td_targets = one_step_targets(rewards, terminated, self.target_mixer(next_q, states[:, 1:]).squeeze(-1),
                                           args.gamma)
         q_tot = self.mixer(chosen_q, states[:, :-1]).squeeze(-1)
         loss_td, td_error = td_loss_eq6(q_tot, td_targets, mask)
 
-        # L_Omega (eq. 3): values of the options chosen at t and at t+1.
-        chosen_a = torch.gather(self._option_values(q_options[:, :-1]), 3, options[:, :-1]).squeeze(3)
+        # L_Omega (eq. 3) on the same tuple: r_t was earned under omega_t, tau' continues under omega_{t+1}.
+        chosen_a = torch.gather(self._option_values(q_options[:, :-1]), 3, executing).squeeze(3)
         with torch.no_grad():
-            greedy_next = q_options.detach()[:, 1:].argmax(dim=-1, keepdim=True)
-            next_options = torch.where(filled[:, 1:, None, None] > 0, options[:, 1:], greedy_next)
             next_a = torch.gather(self._option_values(target_q_options[:, 1:]), 3, next_options).squeeze(3)
             omega_targets = one_step_targets(rewards, terminated,
                                              self.target_option_mixer(next_a, states[:, 1:]).squeeze(-1), args.gamma)

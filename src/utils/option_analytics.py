@@ -2,8 +2,9 @@
 and CSV traces for src/tools/plot_options.py.
 
 Generic over controllers: it reads the option that *executes* the action at each step from a
-batch field ``[B, T, N, 1]`` (DIOMIX: ``prev_options`` = o_{t-1}; a controller whose option at t
-governs the action at t, e.g. LDSA's subtasks, stores it in ``options``). Only filled steps count.
+batch field ``[B, T, N, 1]`` (DIOMIX: ``prev_options``, the option chosen at t-1; a controller whose
+option at t governs the action at t, e.g. LDSA's subtasks, stores it in ``options``). Only filled
+steps count, and only those whose option the policy chose (``batch_option_stats``).
 """
 from __future__ import annotations
 
@@ -70,9 +71,25 @@ def option_stats(options: torch.Tensor, actions: torch.Tensor, mask: torch.Tenso
     return stats
 
 
-def batch_option_stats(batch: EpisodeBatch, field: str, n_options: int, n_actions: int) -> dict[str, float]:
-    """``option_stats`` of an EpisodeBatch whose ``field`` holds the executing option."""
-    return option_stats(batch[field][..., 0], batch["actions"][..., 0], batch["filled"][..., 0], n_options, n_actions)
+def batch_option_stats(batch: EpisodeBatch, field: str, n_options: int, n_actions: int,
+                       first_policy_step: int = 0) -> dict[str, float]:
+    """``option_stats`` of an EpisodeBatch whose ``field`` holds the executing option, over the
+    steps from ``first_policy_step`` on: the steps whose executing option the policy chose.
+
+    DIOMIX's first step runs the uniformly random o_{-1} (Algorithm 1, line 2), which lasts one
+    step whenever the first greedy choice differs from it, so counting it would make up most of
+    the one-step share; its controller declares ``first_policy_step = 1``. Where that skips
+    steps, the statistics over every step are also returned with the suffix ``_incl_initial``.
+    """
+    options, actions, filled = batch[field][..., 0], batch["actions"][..., 0], batch["filled"][..., 0]
+    chosen = filled.clone()
+    chosen[:, :first_policy_step] = 0
+    stats = option_stats(options, actions, chosen, n_options, n_actions)
+    if first_policy_step > 0:
+        every = option_stats(options, actions, filled, n_options, n_actions)
+        for key in ("option_duration_mean", "option_one_step_share", "option_switch_rate"):
+            stats[f"{key}_incl_initial"] = every[key]
+    return stats
 
 
 def write_trace(path: Path, batch: EpisodeBatch, field: str, n_episodes: int) -> int:

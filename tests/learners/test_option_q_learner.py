@@ -1,3 +1,4 @@
+import copy
 import math
 
 import numpy as np
@@ -11,6 +12,8 @@ from tests_support import build_learner, make_args
 
 INFO = {"n_agents": 2, "n_actions": 3, "obs_shape": 4, "state_shape": 5, "episode_limit": 3}
 LENGTHS = (3, 2)  # episode 0 is truncated by the time limit (bootstraps), episode 1 terminates
+# float32 losses against float64 references: a tolerance every CPU's float32 kernels meet
+REL = 1e-4
 
 
 def make_learner(**overrides):
@@ -21,34 +24,66 @@ def make_learner(**overrides):
 
 
 def make_batch(scheme, groups, preprocess, seed=0) -> EpisodeBatch:
+    """Random episodes of LENGTHS with some actions unavailable (the taken one always available)."""
     rng = np.random.default_rng(seed)
     n = len(LENGTHS)
     batch = EpisodeBatch(scheme, groups, n, INFO["episode_limit"] + 1, preprocess=preprocess)
-    options = rng.integers(0, 2, size=(n, 5, 2))  # options[:, t] = o_t; o_{-1} in column 0
+    options = rng.integers(0, 2, size=(n, 5, 2))  # column t + 1 holds the option chosen at t; o_{-1} in column 0
     for t in range(INFO["episode_limit"] + 1):
         active = np.array([t < k for k in LENGTHS])
-        batch.update({"obs": rng.normal(size=(n, 2, 4)), "state": rng.normal(size=(n, 5)),
-                      "avail_actions": np.ones((n, 2, 3))}, ts=t)
+        actions = rng.integers(0, 3, size=(n, 2))
+        avail = (rng.random((n, 2, 3)) < 0.6).astype(np.uint8)
+        avail[np.arange(n)[:, None], np.arange(2)[None, :], actions] = 1
+        batch.update({"obs": rng.normal(size=(n, 2, 4)), "state": rng.normal(size=(n, 5)), "avail_actions": avail}, ts=t)
         if t < INFO["episode_limit"]:
-            batch.update({"actions": rng.integers(0, 3, size=(n, 2)), "reward": rng.normal(size=n),
+            batch.update({"actions": actions, "reward": rng.normal(size=n),
                           "terminated": np.array([t == k - 1 and k < INFO["episode_limit"] for k in LENGTHS]),
                           "filled": active, "prev_options": options[:, t], "options": options[:, t + 1]}, ts=t)
+    assert (batch["avail_actions"] == 0).any()
     return batch
 
 
 def perturb_targets(learner, scale=0.5):
     with torch.no_grad():
-        for p in learner.target_mac.agent.parameters():
-            p.add_(torch.randn_like(p) * scale)
+        for module in (learner.target_mac.agent, learner.target_mixer, learner.target_option_mixer):
+            for p in module.parameters():
+                p.add_(torch.randn_like(p) * scale)
 
 
 def forward_both(learner, batch):
+    """Online and target ``(q_actions, q_options)`` as float64, the inputs of every hand computation."""
     with torch.no_grad():
         learner.mac.init_hidden(batch.batch_size)
         qa, qo = learner.mac.forward(batch)
         learner.target_mac.init_hidden(batch.batch_size)
         tqa, tqo = learner.target_mac.forward(batch)
-    return qa, qo, tqa, tqo
+    return qa.double(), qo.double(), tqa.double(), tqo.double()
+
+
+def linear64(layer, x):
+    return x @ layer.weight.detach().double().T + layer.bias.detach().double()
+
+
+def mix_by_hand(mixer, qs, state) -> float:
+    """A mixer on one transition in float64, written out from its formula: ``qs [N]``, ``state [S]``.
+
+    VDN: sum_i q_i; VDN + V(s): sum_i q_i + V(s); QMIX: ELU(q . |W1(s)| + b1(s)) . |W2(s)| + b2(s).
+    """
+    name = type(mixer).__name__
+    s = state.double()
+    if name == "VDNMixer":
+        return float(qs.sum())
+    if name == "VDNStateMixer":
+        return float(qs.sum() + linear64(mixer.value[2], torch.relu(linear64(mixer.value[0], s)))[0])
+    assert name == "QMixer", name
+
+    def two_layer(seq):
+        return linear64(seq[2], torch.relu(linear64(seq[0], s)))
+
+    w1 = two_layer(mixer.hyper_w1).abs().view(len(qs), mixer.embed_dim)
+    hidden = torch.nn.functional.elu(qs @ w1 + linear64(mixer.hyper_b1, s))
+    w2 = two_layer(mixer.hyper_w2).abs().view(mixer.embed_dim)
+    return float(hidden @ w2 + two_layer(mixer.hyper_b2)[0])
 
 
 def test_loss_shapes_and_total_is_eq7():
@@ -85,66 +120,175 @@ def test_kl_zero_for_equal_distributions_positive_otherwise_and_masked():
     assert option_kl_loss_eq5(q, torch.tensor([[1.0, 0.0]]), kappa=2.0).item() == pytest.approx(0.0, abs=1e-7)
 
 
-def test_td_loss_equals_hand_computed():
-    torch.manual_seed(1)
-    learner, *rest = make_learner(mixer="vdn", gamma=0.5)
-    batch = make_batch(*rest)
-    perturb_targets(learner)
+def td_loss_by_hand(learner, batch, gamma: float, executing: str = "prev_options", next_field: str = "options",
+                     next_shift: int = 0) -> float:
+    """eq. 6 over the filled transitions: ``executing[t]`` picks the option of Q^i(h_t, ., u_t),
+    ``next_field[t + next_shift]`` the option of the bootstrap at t+1 (the paper: prev_options and
+    options[t]); u* = online argmax over the actions available at t+1."""
     qa, _, tqa, _ = forward_both(learner, batch)
-    expected, count = 0.0, 0
+    total, count = 0.0, 0
     for b, n in enumerate(LENGTHS):
         for t in range(n):
-            chosen = sum(qa[b, t, i, batch["prev_options"][b, t, i, 0], batch["actions"][b, t, i, 0]] for i in range(2))
-            boot = 0.0
+            chosen = torch.stack([qa[b, t, i, batch[executing][b, t, i, 0], batch["actions"][b, t, i, 0]]
+                                  for i in range(2)])
+            boot = []
             for i in range(2):
-                o = batch["options"][b, t, i, 0]  # the option chosen at t runs at t+1
-                u_star = qa[b, t + 1, i, o].argmax()
-                boot += tqa[b, t + 1, i, o, u_star]
-            y = batch["reward"][b, t, 0] + 0.5 * (1 - float(batch["terminated"][b, t, 0])) * boot
-            expected += float((chosen - y) ** 2)
+                o = batch[next_field][b, min(t + next_shift, n - 1), i, 0]
+                online = qa[b, t + 1, i, o].masked_fill(batch["avail_actions"][b, t + 1, i] == 0, -math.inf)
+                boot.append(tqa[b, t + 1, i, o, online.argmax()])
+            y = (float(batch["reward"][b, t, 0]) + gamma * (1 - float(batch["terminated"][b, t, 0]))
+                 * mix_by_hand(learner.target_mixer, torch.stack(boot), batch["state"][b, t + 1]))
+            total += (mix_by_hand(learner.mixer, chosen, batch["state"][b, t]) - y) ** 2
             count += 1
-    assert learner.compute_losses(batch)[0]["loss_td"].item() == pytest.approx(expected / count, rel=1e-5)
+    return total / count
 
 
-@pytest.mark.parametrize("value_loss", ["advantage", "q"])
-def test_option_loss_equals_hand_computed(value_loss):
-    torch.manual_seed(2)
-    learner, *rest = make_learner(mixer="vdn", option_mixer="vdn", gamma=0.5, option_value_loss=value_loss)
+@pytest.mark.parametrize("mixer", ["vdn", "qmix"])
+def test_td_loss_equals_hand_computed(mixer):
+    torch.manual_seed(1)
+    learner, *rest = make_learner(mixer=mixer, gamma=0.5, mixer_init_scale=1.0)
     batch = make_batch(*rest)
     perturb_targets(learner)
+    got = learner.compute_losses(batch)[0]["loss_td"].item()
+    assert got == pytest.approx(td_loss_by_hand(learner, batch, 0.5), rel=REL)
+    # the test can tell: bootstrapping under the executing option instead is a different number
+    assert got != pytest.approx(td_loss_by_hand(learner, batch, 0.5, next_field="prev_options"), rel=10 * REL)
+
+
+def option_loss_by_hand(learner, batch, gamma: float, value_loss: str, chosen_field: str = "prev_options",
+                        next_field: str = "options", next_shift: int = 0) -> float:
+    """eq. 3 over the filled transitions with Psi and PsiBar written out (``mix_by_hand``): the value
+    of ``chosen_field[t]`` at h_t against r_t + gamma (1 - d_t) of ``next_field[t + next_shift]`` at
+    hBar_{t+1}. Algorithm 1's tuple: chosen = prev_options[t] (executed u_t), next = options[t]."""
     _, qo, _, tqo = forward_both(learner, batch)
 
     def value(q, o):
         return q[o] - (q.max() if value_loss == "advantage" else 0.0)
 
-    expected, count = 0.0, 0
+    total, count = 0.0, 0
     for b, n in enumerate(LENGTHS):
         for t in range(n):
-            chosen = sum(value(qo[b, t, i], batch["options"][b, t, i, 0]) for i in range(2))
-            boot = 0.0
-            for i in range(2):
-                # o_{t+1} is stored where t+1 is a transition, else the online greedy option
-                o_next = batch["options"][b, t + 1, i, 0] if t + 1 < n else qo[b, t + 1, i].argmax()
-                boot += value(tqo[b, t + 1, i], o_next)
-            y = batch["reward"][b, t, 0] + 0.5 * (1 - float(batch["terminated"][b, t, 0])) * boot
-            expected += float((chosen - y) ** 2)
+            chosen = torch.stack([value(qo[b, t, i], batch[chosen_field][b, t, i, 0]) for i in range(2)])
+            # the old reading's o_{t+1} at the final slot of a truncated episode: the online greedy option
+            nxt = torch.stack([value(tqo[b, t + 1, i], batch[next_field][b, t + next_shift, i, 0]
+                                     if t + next_shift < n else qo[b, t + 1, i].argmax()) for i in range(2)])
+            y = (float(batch["reward"][b, t, 0]) + gamma * (1 - float(batch["terminated"][b, t, 0]))
+                 * mix_by_hand(learner.target_option_mixer, nxt, batch["state"][b, t + 1]))
+            total += (mix_by_hand(learner.option_mixer, chosen, batch["state"][b, t]) - y) ** 2
             count += 1
-    assert learner.compute_losses(batch)[0]["loss_omega"].item() == pytest.approx(expected / count, rel=1e-5)
+    return total / count
 
 
-def test_lambda_loss_equals_hand_computed():
-    torch.manual_seed(3)
-    learner, *rest = make_learner(kappa=0.5)
+@pytest.mark.parametrize("value_loss", ["advantage", "q"])
+@pytest.mark.parametrize("mixer, option_mixer", [("vdn", "vdn"), ("vdn", ""), ("qmix", "")])
+def test_option_loss_equals_hand_computed(value_loss, mixer, option_mixer):
+    torch.manual_seed(2)
+    learner, *rest = make_learner(mixer=mixer, option_mixer=option_mixer, gamma=0.5, option_value_loss=value_loss,
+                                  mixer_init_scale=1.0)
+    assert type(learner.option_mixer).__name__ == {"vdn": "VDNMixer", "": {"vdn": "VDNStateMixer",
+                                                                           "qmix": "QMixer"}[mixer]}[option_mixer]
     batch = make_batch(*rest)
-    _, qo, _, _ = forward_both(learner, batch)
+    perturb_targets(learner)
+    got = learner.compute_losses(batch)[0]["loss_omega"].item()
+    assert got == pytest.approx(option_loss_by_hand(learner, batch, 0.5, value_loss), rel=REL)
+    # the previous reading (the option chosen at t against the one chosen at t+1) is another number
+    old = option_loss_by_hand(learner, batch, 0.5, value_loss, chosen_field="options", next_shift=1)
+    assert got != pytest.approx(old, rel=10 * REL)
+
+
+def kl_by_hand(qo: torch.Tensor, kappa: float, reverse: bool = False) -> float:
+    """eq. 5 in float64: mean over consecutive transition pairs of one episode of sum_i KL(p_t || p_{t+1})."""
     total, pairs = 0.0, 0
     for b, n in enumerate(LENGTHS):
         for t in range(n - 1):
             for i in range(2):
-                p, q = torch.softmax(qo[b, t, i] / 0.5, -1), torch.softmax(qo[b, t + 1, i] / 0.5, -1)
+                p, q = torch.softmax(qo[b, t, i] / kappa, -1), torch.softmax(qo[b, t + 1, i] / kappa, -1)
+                p, q = (q, p) if reverse else (p, q)
                 total += float((p * (p.log() - q.log())).sum())
             pairs += 1
-    assert learner.compute_losses(batch)[0]["loss_lambda"].item() == pytest.approx(total / pairs, rel=1e-5)
+    return total / pairs
+
+
+def test_lambda_loss_equals_hand_computed():
+    torch.manual_seed(3)
+    learner, *rest = make_learner(kappa=0.05, n_options=4)
+    batch = make_batch(*rest)
+    _, qo, _, _ = forward_both(learner, batch)
+    got = learner.compute_losses(batch)[0]["loss_lambda"].item()
+    assert got == pytest.approx(kl_by_hand(qo, 0.05), rel=REL)
+    assert got != pytest.approx(kl_by_hand(qo, 0.05, reverse=True), rel=10 * REL)
+
+
+def test_padding_and_masked_slots_do_not_change_the_losses():
+    """Episodes padded to a longer row, with garbage after each episode's final slot, give the
+    same loss terms (and the same update) as the tight batch."""
+    torch.manual_seed(7)
+    learner, scheme, groups, preprocess = make_learner(mixer="qmix")
+    batch = make_batch(scheme, groups, preprocess)
+    padded = EpisodeBatch(scheme, groups, 2, batch.max_seq_length + 3, preprocess=preprocess)
+    rng = np.random.default_rng(1)
+    for field, value in batch.data.items():
+        noise = rng.normal(size=padded.data[field].shape) * 100
+        padded.data[field][:] = torch.as_tensor(noise).abs().to(value.dtype) if value.dtype != torch.float32 \
+            else torch.as_tensor(noise, dtype=torch.float32)
+    padded.data["filled"][:] = 0
+    padded.data["options"] %= 2
+    padded.data["prev_options"] %= 2
+    padded.data["actions"] %= 3
+    for b, n in enumerate(LENGTHS):
+        for field, value in batch.data.items():
+            padded.data[field][b, : n + 1] = value[b, : n + 1]
+    other = copy.deepcopy(learner)
+    tight, _ = learner.compute_losses(batch)
+    loose, _ = other.compute_losses(padded)
+    for key in ("loss_td", "loss_omega", "loss_lambda"):
+        assert loose[key].item() == pytest.approx(tight[key].item(), rel=1e-5), key
+    learner.train(batch, 0, 0)
+    other.train(padded, 0, 0)
+    for a, b in zip(learner.params, other.params):
+        assert torch.allclose(a, b, rtol=1e-4, atol=1e-6)
+
+
+def chain_batch(scheme, groups, preprocess, rng, n_episodes: int = 16, length: int = 3) -> EpisodeBatch:
+    """A chain task where only option 0's action head earns reward.
+
+    Observation and state at step t are one-hots of t (so V(s_t) can carry each step's value and
+    the option values need not); the option that executes each step is uniform at
+    random, and the action it takes is 1 under option 0 and 0 otherwise; reward = number of agents
+    that took action 1. So executing option 0 is worth exactly 1 more than any other option at any
+    step, and the option chosen at t (which only acts from t+1 on) is worth nothing at t.
+    """
+    limit = INFO["episode_limit"]
+    assert length <= limit
+    batch = EpisodeBatch(scheme, groups, n_episodes, limit + 1, preprocess=preprocess)
+    chosen = rng.integers(0, 2, size=(n_episodes, length + 1, 2))  # column t + 1: chosen at t; column 0: o_{-1}
+    for t in range(limit + 1):
+        batch.update({"obs": np.broadcast_to(np.eye(4)[t], (n_episodes, 2, 4)),
+                      "state": np.broadcast_to(np.eye(5)[t], (n_episodes, 5)),
+                      "avail_actions": np.ones((n_episodes, 2, 3))}, ts=t)
+        if t < length:
+            actions = (chosen[:, t] == 0).astype(np.int64)
+            batch.update({"actions": actions, "reward": actions.sum(1).astype(np.float32),
+                          "terminated": np.full(n_episodes, t == length - 1), "filled": np.ones(n_episodes),
+                          "prev_options": chosen[:, t], "options": chosen[:, t + 1]}, ts=t)
+    return batch
+
+
+@pytest.mark.parametrize("mixer", ["vdn", "qmix"])
+def test_option_values_learn_which_option_earns_the_reward(mixer):
+    """L_Omega alone (beta_lambda 0) must rank option 0 first by about the 1 it earns per step.
+
+    Under the previous pairing (the option chosen at t scored on r_t, which it did not cause)
+    the learned gap stays near 0 and this fails.
+    """
+    torch.manual_seed(8)
+    rng = np.random.default_rng(8)
+    learner, *rest = make_learner(mixer=mixer, beta_lambda=0.0, lr=0.01, gamma=0.9, target_update_interval=20)
+    for step in range(300):
+        learner.train(chain_batch(*rest, rng), step, 0)
+    _, qo, _, _ = forward_both(learner, chain_batch(*rest, rng))
+    gap = (qo[:, :3, :, 0] - qo[:, :3, :, 1]).mean(dim=0)  # [step, agent] over the episodes' transitions
+    assert (gap > 0.5).all(), gap
 
 
 def grads_after(learner, batch, term):

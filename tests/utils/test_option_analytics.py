@@ -60,6 +60,20 @@ def make_batch():
 def test_batch_stats_read_the_executing_option_field():
     stats = batch_option_stats(make_batch(), "prev_options", n_options=3, n_actions=2)
     assert stats["option_duration_mean"] == pytest.approx(2.0)
+    assert "option_duration_mean_incl_initial" not in stats
+
+
+def test_batch_stats_skip_the_random_initial_option():
+    """From step 1 on (DIOMIX's first step runs the random o_{-1}): agent 0 runs [0], [2], [0, 0],
+    agent 1 [1, 1], [0, 0]; the statistics over every step keep the suffix ``_incl_initial``."""
+    stats = batch_option_stats(make_batch(), "prev_options", n_options=3, n_actions=2,
+                               first_policy_step=OptionMAC.first_policy_step)
+    assert stats["option_duration_mean"] == pytest.approx(8 / 5)
+    assert stats["option_one_step_share"] == pytest.approx(2 / 5)
+    assert stats["option_switch_rate"] == pytest.approx(3 / 6)
+    assert stats["option_usage_agent0_option0"] == pytest.approx(3 / 4)
+    assert stats["option_duration_mean_incl_initial"] == pytest.approx(10 / 5)
+    assert stats["option_switch_rate_incl_initial"] == pytest.approx(3 / 8)
 
 
 def test_trace_rows_and_action_names(tmp_path):
