@@ -3,11 +3,17 @@ from __future__ import annotations
 
 from typing import Any
 
+from components.chunk_buffer import ChunkReplayBuffer
+
 
 def fill_buffer(state: Any) -> None:
     """Fill ``state.buffer`` (a run from run.build_run) to capacity with copies of one freshly
-    collected batch of training episodes, so that every stored byte is real data."""
+    collected batch of training episodes, so that every stored byte is real data. A chunk buffer
+    takes whole batches (one episode per env stream) until its ring is full."""
     batch = state.runner.run(test_mode=False)
     buffer = state.buffer
     while buffer.episodes_in_buffer < buffer.buffer_size:
-        buffer.insert_episode_batch(batch[: min(batch.batch_size, buffer.buffer_size - buffer.episodes_in_buffer)])
+        if isinstance(buffer, ChunkReplayBuffer):
+            buffer.insert_episode_batch(batch)
+        else:
+            buffer.insert_episode_batch(batch[: min(batch.batch_size, buffer.buffer_size - buffer.episodes_in_buffer)])

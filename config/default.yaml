@@ -26,8 +26,10 @@ runner_log_interval: 10000     # env transitions between runner stat logs
 learner_log_interval: 10000    # env transitions between learner stat logs
 
 # --- replay ---
-buffer_size: 5000              # capacity, in episodes
-batch_size: 32                 # episodes per gradient update
+buffer_size: 5000              # capacity, in rows (episodes or chunks, see buffer_unit)
+batch_size: 32                 # rows (episodes or chunks) per gradient update
+buffer_unit: episode           # episode: whole padded episodes (PyMARL) | chunk: chunk_length-slot pieces of each env's stream of episodes (JaxMARL)
+chunk_length: 128              # time slots per chunk (buffer_unit: chunk); the paper's "num steps"
 buffer_obs_dtype: float32      # replay storage of observations: float32 | float16 | uint8 (needs the env's obs_bound)
 
 # --- agent and controller ---

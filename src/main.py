@@ -46,6 +46,7 @@ def parse_argv(argv: list[str]) -> tuple[str, str, list[str]]:
 
 def check_components(config: dict[str, Any]) -> None:
     """Every registry name in the config exists, and the env accepts its env_args."""
+    from components import REGISTRY as buffers
     from components.action_selectors import REGISTRY as selectors
     from controllers import REGISTRY as macs
     from envs import REGISTRY as envs
@@ -56,7 +57,7 @@ def check_components(config: dict[str, Any]) -> None:
 
     for key, registry in (("env", envs), ("runner", runners), ("mac", macs), ("agent", agents),
                           ("action_selector", selectors), ("learner", learners), ("mixer", mixers),
-                          ("option_mixer", mixers)):
+                          ("option_mixer", mixers), ("buffer_unit", buffers)):
         if key == "option_mixer" and not config[key]:
             continue
         if config[key] not in registry:
@@ -73,6 +74,7 @@ def check_components(config: dict[str, Any]) -> None:
 def check_buffer_fits(config: dict[str, Any], env_info: dict[str, Any], extra_scheme: dict) -> None:
     """Refuse a replay buffer larger than the memory available now, before allocating it
     (torch allocates lazily, so an oversized buffer would otherwise die later, OOM-killed)."""
+    from components import replay_row_length
     from components.episode_buffer import storage_bytes
     from run import build_scheme
     from utils.memory import available_memory_bytes
@@ -81,12 +83,13 @@ def check_buffer_fits(config: dict[str, Any], env_info: dict[str, Any], extra_sc
         scheme, groups, preprocess = build_scheme(env_info, extra_scheme, config["buffer_obs_dtype"])
     except ValueError as err:
         raise ConfigError(f"config key 'buffer_obs_dtype': {err}") from err
-    needed = storage_bytes(scheme, groups, preprocess, config["buffer_size"], env_info["episode_limit"] + 1)
+    needed = storage_bytes(scheme, groups, preprocess, config["buffer_size"],
+                           replay_row_length(config, env_info["episode_limit"]))
     available = available_memory_bytes()
     if available is not None and needed > available:
         per_episode = needed / config["buffer_size"]
         raise ConfigError(
-            f"config key 'buffer_size': {config['buffer_size']} episodes need {needed / 2**30:.1f} GiB "
+            f"config key 'buffer_size': {config['buffer_size']} {config['buffer_unit']}s need {needed / 2**30:.1f} GiB "
             f"({per_episode / 2**20:.1f} MiB each) but only {available / 2**30:.1f} GiB are available; "
             f"use buffer_size <= {int(available // per_episode)}"
         )

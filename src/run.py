@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from components import build_replay_buffer
 from components.episode_buffer import ReplayBuffer
 from components.storage import observation_codec
 from components.transforms import OneHot
@@ -91,8 +92,7 @@ def build_run(config: dict[str, Any], logger: Logger, token: str) -> Run:
     mac_cls = mac_registry[args.mac]
     scheme, groups, preprocess = build_scheme(env_info, mac_cls.extra_scheme, args.buffer_obs_dtype)
     mac = mac_cls(scheme, groups, args)
-    buffer = ReplayBuffer(scheme, groups, args.buffer_size, env_info["episode_limit"] + 1,
-                          preprocess=preprocess, device="cpu", seed=args.seed)
+    buffer = build_replay_buffer(args, scheme, groups, preprocess, env_info["episode_limit"])
     runner.setup(buffer.scheme, groups, preprocess, mac, device)
     learner = learner_registry[args.learner](mac, buffer.scheme, logger, args)
     learner.to(device)

@@ -11,14 +11,15 @@ ENV_ROWS = sorted({key for p in (CONFIG_DIR / "envs").glob("*.yaml") for key in 
 PAPER_ALGS = ("qmix", "vdn", "diomix", "diomix_vdn", "ldsa")
 
 # Appendix Table 1 (SMAX) and Table 2 (MPE) as config keys (docs/config.md maps each row):
-# num steps -> train_every = 8 envs x num steps; epsilon anneal time x 8 (env transitions).
+# num steps -> train_every = 8 envs x num steps and chunk_length = num steps; epsilon anneal time
+# x 8 (env transitions).
 SHARED_ROWS = {"batch_size_run": 8, "batch_size": 32, "epsilon_start": 1.0, "epsilon_finish": 0.05,
                "grad_norm_clip": 10.0, "target_update_interval": 200, "lr": 0.001, "optim_eps": 1e-5,
                "weight_decay": 1e-6, "gamma": 0.99}
 TABLE_ROWS = {
-    "smax_3m": {"train_every": 1024, "buffer_size": 3000, "t_max": 20_000_000, "rnn_hidden_dim": 256,
+    "smax_3m": {"train_every": 1024, "chunk_length": 128, "buffer_size": 3000, "t_max": 20_000_000, "rnn_hidden_dim": 256,
                 "agent_init_scale": 1.0, "epsilon_anneal_time": 800_000, "test_nepisode": 32, "test_interval": 100_000},
-    "mpe_spread": {"train_every": 200, "buffer_size": 5000, "t_max": 2_050_000, "rnn_hidden_dim": 64,
+    "mpe_spread": {"train_every": 200, "chunk_length": 25, "buffer_size": 5000, "t_max": 2_050_000, "rnn_hidden_dim": 64,
                    "agent_init_scale": 2.0, "epsilon_anneal_time": 80_000, "test_nepisode": 32, "test_interval": 100_000},
 }
 QMIX_ROWS = {"mixing_embed_dim": 64, "hypernet_embed": 256, "mixer_init_scale": 0.001}
@@ -56,6 +57,8 @@ def test_the_paper_configs_hold_the_table_rows(alg, env):
         expected["n_options"] = 4
     assert {key: config[key] for key in expected} == expected
     assert config["optimizer"] == "adamw"
+    # JaxMARL's unit: a batch of 32 chunks of num-steps slots (docs/config.md)
+    assert config["buffer_unit"] == "chunk"
 
 
 @pytest.mark.parametrize("alg, mixer, option_mixer", [("diomix", "qmix", ""), ("diomix_vdn", "vdn", "vdn_state"),

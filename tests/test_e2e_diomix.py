@@ -12,7 +12,8 @@ from utils.config import CONFIG_DIR
 
 TINY = ["t_max=300", "test_interval=150", "test_nepisode=4", "batch_size_run=2", "train_every=50", "batch_size=4",
         "buffer_size=20", "save_model=False", "use_tensorboard=False", "learner_log_interval=0",
-        "rnn_hidden_dim=16", "mixing_embed_dim=8", "hypernet_embed=16", "option_trace_episodes=2"]
+        "rnn_hidden_dim=16", "mixing_embed_dim=8", "hypernet_embed=16", "option_trace_episodes=2",
+        "chunk_length=16"]
 DIOMIX_STATS = ("loss", "loss_td", "loss_omega", "loss_lambda", "td_error_abs", "option_td_error_abs",
                 "test_return_mean", "test_option_duration_mean", "test_option_one_step_share",
                 "test_option_switch_rate", "test_option_entropy_mean")

@@ -10,7 +10,7 @@ from main import main
 TINY = ["t_max=400", "test_interval=200", "test_nepisode=4", "batch_size_run=4", "train_every=50",
         "batch_size=4", "buffer_size=40", "log_interval=200", "runner_log_interval=100",
         "learner_log_interval=100", "save_model_interval=200", "rnn_hidden_dim=16",
-        "mixing_embed_dim=8", "hypernet_embed=16"]
+        "mixing_embed_dim=8", "hypernet_embed=16", "chunk_length=16"]
 
 
 def sacred_runs(results: Path) -> list[Path]:
@@ -97,7 +97,7 @@ def test_buffer_that_cannot_fit_is_refused_before_allocating(tmp_path, capsys, m
     results = tmp_path / "results"
     assert main(["--config=qmix", "--env-config=smax_3m", "with", "buffer_size=3000", f"local_results_path={results}"]) == 2
     err = capsys.readouterr().err
-    assert "config key 'buffer_size': 3000 episodes need" in err and "use buffer_size <=" in err
+    assert "config key 'buffer_size': 3000 chunks need" in err and "use buffer_size <=" in err
     assert not results.exists()
 
 

@@ -1,5 +1,5 @@
 # DIOMIX with QMIX mixers (Phi and Psi): paper Appendix Table 1/2 rows shared by both envs.
-# Env-specific rows (hidden dim, init scale, buffer, epsilon anneal, num steps -> train_every,
+# Env-specific rows (hidden dim, init scale, buffer, epsilon anneal, num steps -> train_every and chunk_length,
 # budget) live in config/envs/.
 # kappa and the betas are not given by the paper: defaults measured in docs/diomix.md.
 name: diomix
@@ -25,6 +25,7 @@ option_epsilon_finish: -1.0
 option_epsilon_anneal_time: -1
 batch_size_run: 8
 updates_per_train: 1
+buffer_unit: chunk              # JaxMARL's replay unit: 32 chunks of chunk_length (num steps) slots per update
 batch_size: 32
 lr: 0.001
 optimizer: adamw

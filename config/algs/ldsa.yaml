@@ -17,6 +17,7 @@ epsilon_start: 1.0
 epsilon_finish: 0.05
 batch_size_run: 8
 updates_per_train: 1
+buffer_unit: chunk              # JaxMARL's replay unit: 32 chunks of chunk_length (num steps) slots per update
 batch_size: 32
 lr: 0.001
 optimizer: adamw

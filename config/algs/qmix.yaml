@@ -1,5 +1,5 @@
 # QMIX as the paper's JaxMARL baseline (Appendix Table 1/2 rows shared by both envs).
-# Env-specific rows (hidden dim, init scale, buffer, epsilon anneal, num steps -> train_every,
+# Env-specific rows (hidden dim, init scale, buffer, epsilon anneal, num steps -> train_every and chunk_length,
 # budget) live in config/envs/.
 name: qmix
 mac: basic_mac
@@ -15,6 +15,7 @@ epsilon_start: 1.0
 epsilon_finish: 0.05
 batch_size_run: 8
 updates_per_train: 1
+buffer_unit: chunk              # JaxMARL's replay unit: 32 chunks of chunk_length (num steps) slots per update
 batch_size: 32
 lr: 0.001
 optimizer: adamw

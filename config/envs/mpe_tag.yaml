@@ -7,6 +7,7 @@ env_args:
 t_max: 2050000
 buffer_size: 5000
 train_every: 200
+chunk_length: 25
 rnn_hidden_dim: 64
 agent_init_scale: 2.0
 epsilon_anneal_time: 80000

@@ -10,6 +10,7 @@ env_args:
 t_max: 20000000
 buffer_size: 3000
 train_every: 1024
+chunk_length: 128
 rnn_hidden_dim: 256
 agent_init_scale: 1.0
 epsilon_anneal_time: 800000

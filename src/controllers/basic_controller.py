@@ -7,6 +7,7 @@ import torch
 import torch.nn as nn
 
 from components.action_selectors import REGISTRY as selector_registry
+from components.chunk_buffer import EPISODE_START
 from components.episode_buffer import EpisodeBatch
 from modules.agents import REGISTRY as agent_registry
 
@@ -16,7 +17,9 @@ class BasicMAC:
 
     Agent inputs per step: ``obs`` (+ previous action one-hot if ``obs_last_action``)
     (+ agent id one-hot if ``obs_agent_id``) -> ``[B, T, N, input_dim]``. One batched forward
-    covers every env and agent.
+    covers every env and agent. Over a whole row that holds several episodes (a batch with the
+    ``episode_start`` field: the chunk replay unit) the hidden state and the previous action
+    restart at every episode start.
     """
 
     # Batch fields this controller writes beyond the runner's own (see run.build_scheme).
@@ -57,7 +60,7 @@ class BasicMAC:
         """Q-values: ``[B, N, A]`` at step ``t`` (hidden state carried), or ``[B, T, N, A]`` for
         the whole sequence when ``t`` is None (hidden state from ``init_hidden``)."""
         flat, b, steps = self._build_inputs(ep_batch, t)
-        q, self.hidden_states = self.agent(flat, self.hidden_states)
+        q, self.hidden_states = self.agent(flat, self.hidden_states, starts=self._episode_starts(ep_batch, t))
         q = q.view(b, self.n_agents, steps, -1).transpose(1, 2)
         return q[:, 0] if t is not None else q
 
@@ -74,6 +77,15 @@ class BasicMAC:
         self.agent.to(device)
         self.agent_ids = self.agent_ids.to(device)
 
+    def _episode_starts(self, batch: EpisodeBatch, t: int | None) -> torch.Tensor | None:
+        """``[B * N, T]`` (the GRU's row layout) 1 where an episode starts inside a whole-row
+        forward, or None: rollout steps (``t`` given) and batches without ``episode_start``."""
+        if t is not None or EPISODE_START not in batch.data:
+            return None
+        starts = batch[EPISODE_START][:, :, 0]
+        b, steps = starts.shape
+        return starts[:, None].expand(b, self.n_agents, steps).reshape(b * self.n_agents, steps)
+
     def _build_inputs(self, batch: EpisodeBatch, t: int | None) -> tuple[torch.Tensor, int, int]:
         """Agent inputs ``[B * N, T, input_dim]`` (row b * N + i: agent i of episode b, the
         layout the GRU runs over) for step ``t`` (T = 1) or the whole sequence, and ``(B, T)``.
@@ -87,7 +99,10 @@ class BasicMAC:
         if self.args.obs_last_action:
             onehot = batch["actions_onehot"].transpose(1, 2)
             if t is None:
-                parts.append(torch.cat([torch.zeros_like(onehot[:, :, :1]), onehot[:, :, :-1]], dim=2))
+                last = torch.cat([torch.zeros_like(onehot[:, :, :1]), onehot[:, :, :-1]], dim=2)
+                if EPISODE_START in batch.data:
+                    last = last * (1 - batch[EPISODE_START][:, None, :, :].to(last.dtype))
+                parts.append(last)
             elif t == 0:
                 parts.append(torch.zeros_like(onehot[:, :, :1]))
             else:

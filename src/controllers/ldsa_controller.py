@@ -53,7 +53,7 @@ class LDSAMAC(BasicMAC):
         ``selection [B, (T,) N, K]`` (no T axis when ``t`` is given), and the carried
         ``hidden [1, B*N, 2H]``; also kept as ``last_output``."""
         flat, b, steps = self._build_inputs(ep_batch, t)
-        out = self.agent(flat, self.hidden_states, test_mode)
+        out = self.agent(flat, self.hidden_states, test_mode, starts=self._episode_starts(ep_batch, t))
         self.hidden_states = out.hidden
 
         def per_batch(x: torch.Tensor) -> torch.Tensor:

@@ -72,7 +72,8 @@ class OptionMAC(BasicMAC):
         """``(q_actions [B, N, O, A], q_options [B, N, O])`` at step ``t`` (hidden state carried),
         or ``[B, T, N, O, A]`` and ``[B, T, N, O]`` for the whole sequence when ``t`` is None."""
         flat, b, steps = self._build_inputs(ep_batch, t)
-        q_actions, q_options, self.hidden_states = self.agent(flat, self.hidden_states)
+        q_actions, q_options, self.hidden_states = self.agent(flat, self.hidden_states,
+                                                              starts=self._episode_starts(ep_batch, t))
         q_actions = q_actions.view(b, self.n_agents, steps, self.n_options, self.n_actions).transpose(1, 2)
         q_options = q_options.view(b, self.n_agents, steps, self.n_options).transpose(1, 2)
         if t is not None:

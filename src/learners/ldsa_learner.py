@@ -23,12 +23,13 @@ def selection_stability(logits: torch.Tensor, mask: torch.Tensor) -> torch.Tenso
     """H = mean over valid (t-1, t) pairs and agents of sum_k sg(p_{t-1,k}) (-log p_{t,k}).
 
     ``logits [B, T, N, K]`` of the T transition steps, ``mask [B, T]`` their ``filled`` flags;
-    p = softmax(logits), no Gumbel noise. A pair counts when step t is a transition (then so is
-    t-1): padding after an episode's end adds nothing to the numerator or the count.
+    p = softmax(logits), no Gumbel noise. A pair counts when steps t-1 and t are both
+    transitions, so of one episode: padding after an episode's end, and in a chunk the final slot
+    between two episodes, add nothing to the numerator or the count.
     """
     log_p = logits.log_softmax(dim=-1)
     cross_entropy = -(log_p[:, :-1].exp().detach() * log_p[:, 1:]).sum(dim=-1)
-    pair_mask = mask[:, 1:].unsqueeze(-1).expand_as(cross_entropy)
+    pair_mask = (mask[:, :-1] * mask[:, 1:]).unsqueeze(-1).expand_as(cross_entropy)
     return masked_mean(cross_entropy, pair_mask)
 
 

@@ -14,7 +14,8 @@ def collected(tmp_path_factory):
     torch.manual_seed(0)
     np.random.seed(0)
     # mixer_init_scale 1: mixers that depend on their inputs, so the losses see the observations
-    config = build_config("diomix", "smax_3m", ["rnn_hidden_dim=32", "buffer_size=16", "mixer_init_scale=1.0",
+    config = build_config("diomix", "smax_3m", ["rnn_hidden_dim=32", "buffer_size=16", "batch_size=16",
+                                                 "buffer_unit=episode", "mixer_init_scale=1.0",
                                                  "use_tensorboard=False",
                                                  f"local_results_path={tmp_path_factory.mktemp('results')}"])
     state = build_run(config, Logger(get_console_logger()), "compact")

@@ -28,3 +28,24 @@ def test_sequences_use_the_gru_itself_and_gradients_flow_through_a_step():
     step_out, _ = run_gru(rnn, x[:, :1], hidden)
     step_out.sum().backward()
     assert rnn.weight_ih_l0.grad is not None and rnn.weight_ih_l0.grad.abs().sum() > 0
+
+
+def test_episode_starts_inside_a_row_restart_from_a_zero_hidden_state():
+    """A row holding two sequences back to back, with ``starts`` at the second, gives the outputs
+    of the two sequences run separately from zero; without starts it is the fused call."""
+    torch.manual_seed(1)
+    rnn = nn.GRU(3, 4, batch_first=True)
+    first, second = torch.randn(2, 3, 3), torch.randn(2, 2, 3)
+    zero = torch.zeros(1, 2, 4)
+    starts = torch.zeros(2, 5)
+    starts[:, 0] = starts[:, 3] = 1
+    out, last = run_gru(rnn, torch.cat([first, second], dim=1), torch.randn(1, 2, 4), starts)
+    expected_first, _ = rnn(first, zero)
+    expected_second, expected_last = rnn(second, zero)
+    assert torch.allclose(out, torch.cat([expected_first, expected_second], dim=1), atol=1e-6)
+    assert torch.allclose(last, expected_last, atol=1e-6)
+    carried, _ = rnn(torch.cat([first, second], dim=1), zero)
+    assert not torch.allclose(carried[:, 3:], expected_second, atol=1e-3)
+    only_first = torch.zeros(2, 5)
+    only_first[:, 0] = 1
+    assert torch.equal(run_gru(rnn, torch.cat([first, second], dim=1), zero, only_first)[0], carried)

@@ -90,11 +90,13 @@ class LDSAAgent(nn.Module):
         eye = torch.eye(self.n_subtasks, device=self.subtask_fc1.weight.device)
         return torch.tanh(self.subtask_fc2(torch.relu(self.subtask_fc1(eye))))
 
-    def encode(self, inputs: torch.Tensor, hidden: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """``(e [BN, T, d], g [BN, T, H], hidden [1, BN, 2H])`` from ``inputs [BN, T, in]``."""
+    def encode(self, inputs: torch.Tensor, hidden: torch.Tensor,
+               starts: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``(e [BN, T, d], g [BN, T, H], hidden [1, BN, 2H])`` from ``inputs [BN, T, in]``; both
+        streams restart from zero at ``starts [BN, T]`` (see ``run_gru``)."""
         h_traj, h_policy = hidden.split(self.hidden_dim, dim=-1)
-        traj, h_traj = run_gru(self.traj_rnn, torch.relu(self.traj_fc(inputs)), h_traj.contiguous())
-        g, h_policy = run_gru(self.policy_rnn, torch.relu(self.policy_fc(inputs)), h_policy.contiguous())
+        traj, h_traj = run_gru(self.traj_rnn, torch.relu(self.traj_fc(inputs)), h_traj.contiguous(), starts)
+        g, h_policy = run_gru(self.policy_rnn, torch.relu(self.policy_fc(inputs)), h_policy.contiguous(), starts)
         return self.traj_out(traj), g, torch.cat([h_traj, h_policy], dim=-1)
 
     def subtask_heads(self, g: torch.Tensor, phi: torch.Tensor) -> torch.Tensor:
@@ -104,9 +106,11 @@ class LDSAAgent(nn.Module):
         weights = self.hyper_w(phi).view(self.n_subtasks, self.hidden_dim, self.n_actions)
         return torch.einsum("nth,kha->ntka", g, weights) + self.hyper_b(phi)
 
-    def forward(self, inputs: torch.Tensor, hidden: torch.Tensor, test_mode: bool = False) -> LDSAOutput:
-        """Run ``inputs [BN, T, in]`` from ``hidden [1, BN, 2H]``; see LDSAOutput for shapes."""
-        e, g, hidden = self.encode(inputs, hidden)
+    def forward(self, inputs: torch.Tensor, hidden: torch.Tensor, test_mode: bool = False,
+                starts: torch.Tensor | None = None) -> LDSAOutput:
+        """Run ``inputs [BN, T, in]`` from ``hidden [1, BN, 2H]``, restarting at ``starts [BN, T]``;
+        see LDSAOutput for shapes."""
+        e, g, hidden = self.encode(inputs, hidden, starts)
         phi = self.subtask_representations()
         logits = e @ phi.T
         selection = select_subtasks(logits, test_mode)

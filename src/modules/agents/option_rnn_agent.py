@@ -17,7 +17,7 @@ class OptionRNNAgent(RNNAgent):
       option (a single ``Linear(H, n_options * n_actions)``), so an option can reorder the
       action values entirely and the learner gathers whichever option it needs.
 
-    ``forward(inputs [B*N, T, input_dim], hidden [1, B*N, H])`` ->
+    ``forward(inputs [B*N, T, input_dim], hidden [1, B*N, H], starts [B*N, T] | None)`` ->
     ``(q_actions [B*N, T, n_options, n_actions], q_options [B*N, T, n_options], hidden)``.
     """
 
@@ -30,7 +30,8 @@ class OptionRNNAgent(RNNAgent):
         orthogonal_linear_(self.fc2, init_scale)
         orthogonal_linear_(self.fc_option, init_scale)
 
-    def forward(self, inputs: torch.Tensor, hidden: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        h, hidden = self.encode(inputs, hidden)
+    def forward(self, inputs: torch.Tensor, hidden: torch.Tensor,
+                starts: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        h, hidden = self.encode(inputs, hidden, starts)
         q_actions = self.fc2(h).view(*h.shape[:-1], self.n_options, self.n_actions)
         return q_actions, self.fc_option(h), hidden

@@ -11,8 +11,9 @@ from modules.init import init_gru_, orthogonal_linear_
 class RNNAgent(nn.Module):
     """Per-agent Q-network over action values.
 
-    ``forward(inputs [B*N, T, input_dim], hidden [1, B*N, H]) -> (q [B*N, T, n_actions], hidden)``.
-    A whole padded episode runs through one fused ``nn.GRU`` call; rollouts call it with T = 1.
+    ``forward(inputs [B*N, T, input_dim], hidden [1, B*N, H], starts [B*N, T] | None)
+    -> (q [B*N, T, n_actions], hidden)``. A whole padded episode runs through one fused ``nn.GRU``
+    call; rollouts call it with T = 1; ``starts`` marks episode starts inside a row (chunks).
     """
 
     def __init__(self, input_shape: int, n_actions: int, hidden_dim: int, init_scale: float = 1.0):
@@ -28,11 +29,13 @@ class RNNAgent(nn.Module):
     def init_hidden(self, batch_size: int) -> torch.Tensor:
         return self.fc1.weight.new_zeros(1, batch_size, self.hidden_dim)
 
-    def encode(self, inputs: torch.Tensor, hidden: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def encode(self, inputs: torch.Tensor, hidden: torch.Tensor,
+               starts: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """GRU features ``h [B*N, T, H]`` and the last hidden state ``[1, B*N, H]``."""
         x = torch.relu(self.fc1(inputs))
-        return run_gru(self.rnn, x, hidden)
+        return run_gru(self.rnn, x, hidden, starts)
 
-    def forward(self, inputs: torch.Tensor, hidden: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        h, hidden = self.encode(inputs, hidden)
+    def forward(self, inputs: torch.Tensor, hidden: torch.Tensor,
+                starts: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        h, hidden = self.encode(inputs, hidden, starts)
         return self.fc2(h), hidden
