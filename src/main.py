@@ -48,6 +48,7 @@ def check_components(config: dict[str, Any]) -> None:
     """Every registry name in the config exists, and the env accepts its env_args."""
     from components import REGISTRY as buffers
     from components.action_selectors import REGISTRY as selectors
+    from learners.compatibility import check_components_fit
     from controllers import REGISTRY as macs
     from envs import REGISTRY as envs
     from learners import REGISTRY as learners
@@ -62,6 +63,10 @@ def check_components(config: dict[str, Any]) -> None:
             continue
         if config[key] not in registry:
             raise ConfigError(f"config key '{key}': unknown value '{config[key]}' (valid: {', '.join(sorted(registry))})")
+    try:
+        check_components_fit(config["mac"], config["agent"], config["learner"])
+    except ValueError as err:
+        raise ConfigError(str(err)) from err
     try:
         env = envs[config["env"]](batch_size=1, **config["env_args"])
     except (TypeError, ValueError, KeyError) as err:

@@ -10,7 +10,7 @@ from utils.config import CONFIG_DIR
 TINY = ["t_max=300", "test_interval=150", "test_nepisode=4", "batch_size_run=2", "train_every=50", "batch_size=4",
         "buffer_size=20", "save_model=False", "use_tensorboard=False", "learner_log_interval=0",
         "rnn_hidden_dim=16", "subtask_dim=8", "mixing_embed_dim=8", "hypernet_embed=16", "chunk_length=16"]
-LDSA_STATS = ("loss", "td_loss", "subtask_diversity", "selection_stability", "subtask_max_share", "test_return_mean")
+LDSA_STATS = ("loss", "loss_td", "subtask_diversity", "selection_stability", "subtask_max_share", "test_return_mean")
 
 
 def finished_metrics(results: Path, label: str, alg: str) -> dict:

@@ -10,6 +10,10 @@ from components.action_selectors import REGISTRY as selector_registry
 from components.chunk_buffer import EPISODE_START
 from components.episode_buffer import EpisodeBatch
 from modules.agents import REGISTRY as agent_registry
+from modules.agents.output import AgentOutput
+
+# AgentOutput fields laid out per batch (``hidden`` stays in the agent's row layout)
+PER_AGENT_FIELDS = ("q", "option_q", "logits", "selection")
 
 
 class BasicMAC:
@@ -22,6 +26,8 @@ class BasicMAC:
     restart at every episode start.
     """
 
+    # The agent kind it drives (an agent class's ``kind``; checked by controllers/compatibility.py).
+    kind = "actions"
     # Batch fields this controller writes beyond the runner's own (see run.build_scheme).
     extra_scheme: dict = {}
     # The batch field holding, per step, the option (DIOMIX) or subtask (LDSA) that executes the
@@ -52,26 +58,31 @@ class BasicMAC:
 
     def select_actions(self, ep_batch: EpisodeBatch, t_ep: int, t_env: int, test_mode: bool = False) -> torch.Tensor:
         """Actions ``[B, N]`` for step ``t_ep`` of every episode in ``ep_batch``."""
-        q = self.forward(ep_batch, t_ep)
+        q = self.forward(ep_batch, t_ep, test_mode).q
         avail = ep_batch["avail_actions"][:, t_ep]
         return self.action_selector.select(q, avail, t_env, test_mode)
 
-    def forward(self, ep_batch: EpisodeBatch, t: int | None = None) -> torch.Tensor:
-        """Q-values: ``[B, N, A]`` at step ``t`` (hidden state carried), or ``[B, T, N, A]`` for
-        the whole sequence when ``t`` is None (hidden state from ``init_hidden``)."""
+    def forward(self, ep_batch: EpisodeBatch, t: int | None = None, test_mode: bool = False) -> AgentOutput:
+        """The agent's output laid out per batch: ``q [B, N, A]`` (and the agent's other fields)
+        at step ``t`` (hidden state carried), or ``[B, T, N, ...]`` over whole rows when ``t`` is
+        None (hidden state from ``init_hidden``)."""
         flat, b, steps = self._build_inputs(ep_batch, t)
-        q, self.hidden_states = self.agent(flat, self.hidden_states, starts=self._episode_starts(ep_batch, t))
-        q = q.view(b, self.n_agents, steps, -1).transpose(1, 2)
-        return q[:, 0] if t is not None else q
+        out = self.agent(flat, self.hidden_states, starts=self._episode_starts(ep_batch, t), test_mode=test_mode)
+        self.hidden_states = out.hidden
+
+        def per_batch(x: torch.Tensor | None) -> torch.Tensor | None:
+            if x is None:
+                return None
+            x = x.view(b, self.n_agents, steps, *x.shape[2:]).transpose(1, 2)
+            return x[:, 0] if t is not None else x
+
+        return out._replace(**{field: per_batch(getattr(out, field)) for field in PER_AGENT_FIELDS})
 
     def init_hidden(self, batch_size: int) -> None:
         self.hidden_states = self.agent.init_hidden(batch_size * self.n_agents)
 
     def parameters(self):
         return self.agent.parameters()
-
-    def load_state(self, other: "BasicMAC") -> None:
-        self.agent.load_state_dict(other.agent.state_dict())
 
     def to(self, device: torch.device) -> None:
         self.agent.to(device)

@@ -31,6 +31,7 @@ class OptionMAC(BasicMAC):
       ``options``: o_t, the option chosen at t for step t+1.
     """
 
+    kind = "options"
     extra_scheme: dict = {
         "options": {"vshape": (1,), "group": "agents", "dtype": torch.long},
         "prev_options": {"vshape": (1,), "group": "agents", "dtype": torch.long},
@@ -56,7 +57,8 @@ class OptionMAC(BasicMAC):
 
     def select_actions(self, ep_batch: EpisodeBatch, t_ep: int, t_env: int, test_mode: bool = False) -> torch.Tensor:
         """Actions ``[B, N]`` for step ``t_ep``; writes ``prev_options`` and ``options`` at ``t_ep``."""
-        q_actions, q_options = self.forward(ep_batch, t_ep)
+        out = self.forward(ep_batch, t_ep, test_mode)
+        q_actions, q_options = out.q, out.option_q
         b = q_actions.shape[0]
         if t_ep == 0:
             prev = torch.randint(self.n_options, (b, self.n_agents), device=q_actions.device)
@@ -67,15 +69,3 @@ class OptionMAC(BasicMAC):
         options = self.option_selector.select(q_options, None, t_env, test_mode)
         ep_batch.update({"prev_options": prev, "options": options}, ts=t_ep)
         return actions
-
-    def forward(self, ep_batch: EpisodeBatch, t: int | None = None) -> tuple[torch.Tensor, torch.Tensor]:
-        """``(q_actions [B, N, O, A], q_options [B, N, O])`` at step ``t`` (hidden state carried),
-        or ``[B, T, N, O, A]`` and ``[B, T, N, O]`` for the whole sequence when ``t`` is None."""
-        flat, b, steps = self._build_inputs(ep_batch, t)
-        q_actions, q_options, self.hidden_states = self.agent(flat, self.hidden_states,
-                                                              starts=self._episode_starts(ep_batch, t))
-        q_actions = q_actions.view(b, self.n_agents, steps, self.n_options, self.n_actions).transpose(1, 2)
-        q_options = q_options.view(b, self.n_agents, steps, self.n_options).transpose(1, 2)
-        if t is not None:
-            return q_actions[:, 0], q_options[:, 0]
-        return q_actions, q_options

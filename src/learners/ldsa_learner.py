@@ -4,8 +4,9 @@ from __future__ import annotations
 import torch
 
 from components.episode_buffer import EpisodeBatch
-from learners.q_learner import QLearner
+from learners.q_learner import QLearner, Term
 from learners.utils import masked_mean
+from modules.agents.output import AgentOutput
 
 
 def subtask_diversity(phi: torch.Tensor) -> torch.Tensor:
@@ -39,23 +40,20 @@ class LDSALearner(QLearner):
     L_TD is QLearner's 1-step double-Q TD loss, masked over filled transitions; the online and
     the target agents each draw their own Gumbel subtask sample in this forward pass (as both
     reference code bases do), so the learner's selection can differ from the rollout's
-    ``options``. H reads the logits of that same online forward pass (``mac.last_output``).
+    ``options``. H reads the logits of that same online forward pass.
     Target nets, optimiser, guards, sync cadence and checkpoints are QLearner's.
     """
 
-    def compute_losses(self, batch: EpisodeBatch) -> tuple[dict[str, torch.Tensor], dict[str, float]]:
-        """Loss terms (total under ``loss``; ``td_loss``, ``subtask_diversity``,
-        ``selection_stability``) and the stats of ``batch``."""
-        terms, stats = super().compute_losses(batch)
-        online, self.mac.last_output = self.mac.last_output, None  # release the graph with the loss
-        mask = batch["filled"][:, :-1, 0].float()
-        td_loss = terms["loss"]
+    controller_kinds = ("subtasks",)
+
+    def extra_terms(self, batch: EpisodeBatch, out: AgentOutput, target_out: AgentOutput,
+                    mask: torch.Tensor) -> tuple[dict[str, Term], dict[str, float]]:
+        """``subtask_diversity`` (weight -lambda_phi) and ``selection_stability`` (lambda_h)."""
         diversity = subtask_diversity(self.mac.agent.subtask_representations())
-        stability = selection_stability(online.logits[:, :-1], mask)
-        loss = td_loss - self.args.lambda_phi * diversity + self.args.lambda_h * stability
-        stats["subtask_max_share"] = self._max_share(batch["options"][:, :-1, :, 0], mask)
-        return {"loss": loss, "td_loss": td_loss, "subtask_diversity": diversity,
-                "selection_stability": stability}, stats
+        stability = selection_stability(out.logits[:, :-1], mask)
+        stats = {"subtask_max_share": self._max_share(batch["options"][:, :-1, :, 0], mask)}
+        return {"subtask_diversity": (-self.args.lambda_phi, diversity),
+                "selection_stability": (self.args.lambda_h, stability)}, stats
 
     def _max_share(self, options: torch.Tensor, mask: torch.Tensor) -> float:
         """Share of the rollouts' agent-steps (``options [B, T, N]``, ``mask [B, T]``) that went

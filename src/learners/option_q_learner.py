@@ -5,13 +5,15 @@ import copy
 from types import SimpleNamespace
 
 import torch
+import torch.nn.functional as F
 
 from components.episode_buffer import EpisodeBatch
-from learners.option_losses import (individual_option_advantage, one_step_targets, option_advantage_loss_eq3,
-                                    option_kl_loss_eq5, td_loss_eq6)
-from learners.q_learner import QLearner, td_stats
-from learners.utils import greedy_actions, masked_mean
+from learners.option_losses import individual_option_advantage, option_kl_loss_eq5
+from learners.q_learner import QLearner, Term
+from learners.utils import masked_mean, one_step_targets, squared_td_loss
+from modules.agents.output import AgentOutput
 from modules.mixers import REGISTRY as mixer_registry
+from modules.mixers.input import MixerInput
 
 OPTION_VALUE_LOSSES = ("advantage", "q")
 
@@ -44,7 +46,8 @@ class OptionQLearner(QLearner):
     (chosen at t, line 8) executes u_{t+1}:
       L_TD     (eq. 6): Phi(Q^i(h_t, omega_t, u_t); s_t) vs
                         r_t + gamma (1-d_t) PhiBar(QBar^i(hBar_{t+1}, omega_{t+1}, u*_{t+1}); s_{t+1}),
-                        u* = online argmax over available actions (double Q).
+                        u* = online argmax over available actions (double Q): QLearner's TD term
+                        on the action values at omega_t and at omega_{t+1}.
       L_Omega  (eq. 3): Psi(A^i(h_t, omega_t); s_t) vs
                         r_t + gamma (1-d_t) PsiBar(ABar^i(hBar_{t+1}, omega_{t+1}); s_{t+1}).
                         ``option_value_loss=q`` mixes Q_Omega^i instead of A^i (figure 7).
@@ -56,6 +59,8 @@ class OptionQLearner(QLearner):
     (``filled = 0``) follows its last transition.
     """
 
+    controller_kinds = ("options",)
+
     def __init__(self, mac, scheme: dict, logger, args: SimpleNamespace):
         if args.option_value_loss not in OPTION_VALUE_LOSSES:
             raise ValueError(f"config key 'option_value_loss': unknown value '{args.option_value_loss}' "
@@ -65,61 +70,52 @@ class OptionQLearner(QLearner):
         self.target_option_mixer = copy.deepcopy(self.option_mixer)
         super().__init__(mac, scheme, logger, args)
 
+    def chosen_action_values(self, batch: EpisodeBatch, out: AgentOutput) -> torch.Tensor:
+        """``Q(h_t, omega_t, .)``: u_t ran under omega_t = ``prev_options[t]``."""
+        return at_option(out.q[:, :-1], batch["prev_options"][:, :-1])
+
+    def next_action_values(self, batch: EpisodeBatch, q: torch.Tensor) -> torch.Tensor:
+        """``Q(h_{t+1}, omega_{t+1}, .)``: u_{t+1} runs under omega_{t+1} = ``options[t]``."""
+        return at_option(q[:, 1:], batch["options"][:, :-1])
+
     def _option_values(self, q_options: torch.Tensor) -> torch.Tensor:
         """What Psi mixes: A^i (Definition 1) or, for the figure-7 ablation, Q_Omega^i."""
         if self.args.option_value_loss == "advantage":
             return individual_option_advantage(q_options)
         return q_options
 
-    def compute_losses(self, batch: EpisodeBatch) -> tuple[dict[str, torch.Tensor], dict[str, float]]:
-        """The loss terms of eq. 7 (total under ``loss``) and the stats of ``batch``."""
+    def extra_terms(self, batch: EpisodeBatch, out: AgentOutput, target_out: AgentOutput,
+                    mask: torch.Tensor) -> tuple[dict[str, Term], dict[str, float]]:
+        """L_Omega (eq. 3) and L_lambda (eqs. 4-5), weighted by beta_omega and beta_lambda."""
         args = self.args
-        rewards = batch["reward"][:, :-1, 0]
-        terminated = batch["terminated"][:, :-1, 0].float()
+        executing, next_options = batch["prev_options"][:, :-1], batch["options"][:, :-1]
         filled = batch["filled"][..., 0].float()
-        mask = filled[:, :-1]
-        states = batch["state"]
-        executing = batch["prev_options"][:, :-1]
-        next_options = batch["options"][:, :-1]
+        n_options = out.option_q.shape[-1]
 
-        self.mac.init_hidden(batch.batch_size)
-        q_actions, q_options = self.mac.forward(batch)
+        # eq. 3 on Algorithm 1's tuple: r_t was earned under omega_t, tau' continues under omega_{t+1}
+        values = self._option_values(out.option_q[:, :-1])
+        chosen_a = torch.gather(values, 3, executing).squeeze(3)
+        a_tot = self.option_mixer(MixerInput(chosen_a, batch["state"][:, :-1], F.one_hot(executing[..., 0], n_options),
+                                             values.max(dim=-1).values)).squeeze(-1)
         with torch.no_grad():
-            self.target_mac.init_hidden(batch.batch_size)
-            target_q_actions, target_q_options = self.target_mac.forward(batch)
+            next_values = self._option_values(target_out.option_q[:, 1:])
+            next_a = torch.gather(next_values, 3, next_options).squeeze(3)
+            next_tot = self.target_option_mixer(MixerInput(next_a, batch["state"][:, 1:],
+                                                           F.one_hot(next_options[..., 0], n_options),
+                                                           next_values.max(dim=-1).values)).squeeze(-1)
+            omega_targets = one_step_targets(batch["reward"][:, :-1, 0], batch["terminated"][:, :-1, 0].float(),
+                                             next_tot, args.gamma)
+        loss_omega, omega_error = squared_td_loss(a_tot, omega_targets, mask)
 
-        # L_TD (eq. 6): u_t ran under omega_t; the bootstrap at t+1 runs under omega_{t+1}.
-        chosen_q = torch.gather(at_option(q_actions[:, :-1], executing), 3, batch["actions"][:, :-1]).squeeze(3)
-        with torch.no_grad():
-            next_q = at_option(target_q_actions[:, 1:], next_options)
-            chooser = at_option(q_actions.detach()[:, 1:], next_options) if args.double_q else next_q
-            next_q = torch.gather(next_q, 3, greedy_actions(chooser, batch["avail_actions"][:, 1:])).squeeze(3)
-            td_targets = one_step_targets(rewards, terminated, self.target_mixer(next_q, states[:, 1:]).squeeze(-1),
-                                          args.gamma)
-        q_tot = self.mixer(chosen_q, states[:, :-1]).squeeze(-1)
-        loss_td, td_error = td_loss_eq6(q_tot, td_targets, mask)
+        # eqs. 4-5: never across an episode end or into padding
+        loss_lambda = option_kl_loss_eq5(out.option_q, filled[:, :-1] * filled[:, 1:], args.kappa)
 
-        # L_Omega (eq. 3) on the same tuple: r_t was earned under omega_t, tau' continues under omega_{t+1}.
-        chosen_a = torch.gather(self._option_values(q_options[:, :-1]), 3, executing).squeeze(3)
-        with torch.no_grad():
-            next_a = torch.gather(self._option_values(target_q_options[:, 1:]), 3, next_options).squeeze(3)
-            omega_targets = one_step_targets(rewards, terminated,
-                                             self.target_option_mixer(next_a, states[:, 1:]).squeeze(-1), args.gamma)
-        a_tot = self.option_mixer(chosen_a, states[:, :-1]).squeeze(-1)
-        loss_omega, omega_error = option_advantage_loss_eq3(a_tot, omega_targets, mask)
-
-        # L_lambda (eqs. 4-5): never across an episode end or into padding.
-        loss_lambda = option_kl_loss_eq5(q_options, filled[:, :-1] * filled[:, 1:], args.kappa)
-
-        loss = loss_td + args.beta_omega * loss_omega + args.beta_lambda * loss_lambda
-        terms = {"loss": loss, "loss_td": loss_td, "loss_omega": loss_omega, "loss_lambda": loss_lambda}
-        stats = td_stats(td_error, q_tot, td_targets, mask)
-        stats.update({
+        stats = {
             "option_td_error_abs": masked_mean(omega_error.abs(), mask).item(),
             "option_value_taken_mean": masked_mean(a_tot, mask).item(),
             "option_target_mean": masked_mean(omega_targets, mask).item(),
-        })
-        return terms, stats
+        }
+        return {"loss_omega": (args.beta_omega, loss_omega), "loss_lambda": (args.beta_lambda, loss_lambda)}, stats
 
     def modules(self) -> dict[str, torch.nn.Module]:
         """The networks a checkpoint holds, by name: QLearner's plus Psi and its target."""

@@ -1,4 +1,4 @@
-"""QLearner: 1-step double-Q TD learning of VDN / QMIX over padded episodes."""
+"""QLearner: 1-step double-Q TD learning of VDN / QMIX, with the seams other value-based learners plug into."""
 from __future__ import annotations
 
 import copy
@@ -6,26 +6,37 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import torch
+import torch.nn.functional as F
 
 from components.episode_buffer import EpisodeBatch
-from learners.utils import build_optimizer, check_update, greedy_actions, masked_mean
+from learners.utils import build_optimiser, check_update, greedy_actions, masked_mean, one_step_targets, squared_td_loss
+from modules.agents.output import AgentOutput
 from modules.mixers import REGISTRY as mixer_registry
+from modules.mixers.input import MixerInput
 from utils.checkpoint import load_state_dicts, save_state_dicts
+
+# A weighted loss term: (weight in the total loss, value)
+Term = tuple[float, torch.Tensor]
 
 
 class QLearner:
-    """Trains a BasicMAC (and a mixer) on sampled episodes.
+    """Trains a controller's agent (and a mixer) on sampled rows (episodes or chunks).
 
-    For each transition t of a batch ``[B, T]``:
+    For each transition t of a batch ``[B, T+1]`` (T transitions, and the slot after each):
       q_tot_t = Mix(Q^i(h_t, u^i_t); s_t),
       y_t = r_t + gamma (1 - terminated_t) MixBar(QBar^i(hBar_{t+1}, u*^i_{t+1}); s_{t+1}),
       u* = argmax over available actions of the online Q (double Q) or of the target Q.
-    Loss = masked mean of (q_tot - y)^2 over filled transitions; truncated episodes bootstrap.
+    L_TD = masked mean of (q_tot - y)^2 over filled transitions; truncated episodes bootstrap.
     Hard target sync every ``target_update_interval`` gradient updates.
 
-    Subclasses (DIOMIX, LDSA) override ``compute_losses``; ``train`` (guards, optimiser step,
-    target sync, logging) and checkpointing are shared.
+    The seams a subclass overrides (DIOMIX, LDSA): ``chosen_action_values`` and
+    ``next_action_values`` (which action values the TD term reads at t and at t+1) and
+    ``extra_terms`` (more weighted loss terms and stats from the same forward passes);
+    ``train`` (guards, optimiser step, target sync, logging) and checkpointing are shared.
     """
+
+    # The controller kinds whose output this learner reads (controllers/compatibility.py).
+    controller_kinds: tuple[str, ...] = ("actions",)
 
     def __init__(self, mac, scheme: dict, logger, args: SimpleNamespace):
         self.args = args
@@ -36,38 +47,71 @@ class QLearner:
         self.target_mixer = copy.deepcopy(self.mixer)
         self.n_updates = 0
         self.log_stats_t = -args.learner_log_interval - 1
-        self.build_optimiser()
+        self.init_optimiser()
 
-    def build_optimiser(self) -> None:
+    def init_optimiser(self) -> None:
         """One optimiser over every trained module (the non-target entries of ``modules``)."""
         self.params = [p for name, module in self.modules().items() if not name.startswith("target_")
                        for p in module.parameters()]
-        self.optimiser = build_optimizer(self.params, self.args)
+        self.optimiser = build_optimiser(self.params, self.args)
+
+    def chosen_action_values(self, batch: EpisodeBatch, out: AgentOutput) -> torch.Tensor:
+        """The values over actions ``[B, T, N, A]`` under which the action of each transition t was taken."""
+        return out.q[:, :-1]
+
+    def next_action_values(self, batch: EpisodeBatch, q: torch.Tensor) -> torch.Tensor:
+        """The values over actions ``[B, T, N, A]`` at t+1 that bootstrap transition t, from the
+        ``q`` field of an online or target AgentOutput."""
+        return q[:, 1:]
+
+    def extra_terms(self, batch: EpisodeBatch, out: AgentOutput, target_out: AgentOutput,
+                    mask: torch.Tensor) -> tuple[dict[str, Term], dict[str, float]]:
+        """More loss terms by name (weight, value) and their stats; ``mask [B, T]`` marks the transitions."""
+        return {}, {}
 
     def compute_losses(self, batch: EpisodeBatch) -> tuple[dict[str, torch.Tensor], dict[str, float]]:
-        """Loss terms by name (the total under ``loss``) and the stats of ``batch``."""
+        """Loss terms by name (the total under ``loss``, the TD term under ``loss_td``) and the stats of ``batch``."""
         rewards = batch["reward"][:, :-1, 0]
-        actions = batch["actions"][:, :-1]
         terminated = batch["terminated"][:, :-1, 0].float()
         mask = batch["filled"][:, :-1, 0].float()
         avail = batch["avail_actions"]
 
         self.mac.init_hidden(batch.batch_size)
-        q_all = self.mac.forward(batch)
-        chosen_q = torch.gather(q_all[:, :-1], dim=3, index=actions).squeeze(3)
-
+        out = self.mac.forward(batch)
         with torch.no_grad():
             self.target_mac.init_hidden(batch.batch_size)
-            target_q_all = self.target_mac.forward(batch)[:, 1:]
-            chooser = q_all.detach()[:, 1:] if self.args.double_q else target_q_all
-            target_q = torch.gather(target_q_all, 3, greedy_actions(chooser, avail[:, 1:])).squeeze(3)
-            target_q = self.target_mixer(target_q, batch["state"][:, 1:]).squeeze(-1)
-            targets = rewards + self.args.gamma * (1 - terminated) * target_q
+            target_out = self.target_mac.forward(batch)
 
-        q_tot = self.mixer(chosen_q, batch["state"][:, :-1]).squeeze(-1)
-        td_error = q_tot - targets
-        loss = masked_mean(td_error**2, mask)
-        return {"loss": loss}, td_stats(td_error, q_tot, targets, mask)
+        q_now = self.chosen_action_values(batch, out)
+        actions = batch["actions"][:, :-1]
+        chosen_q = torch.gather(q_now, dim=3, index=actions).squeeze(3)
+        q_tot = self.mixer(self.mixer_input(q_now, chosen_q, batch["actions_onehot"][:, :-1], avail[:, :-1],
+                                            batch["state"][:, :-1])).squeeze(-1)
+        with torch.no_grad():
+            target_next = self.next_action_values(batch, target_out.q)
+            chooser = self.next_action_values(batch, out.q.detach()) if self.args.double_q else target_next
+            best = greedy_actions(chooser, avail[:, 1:])
+            next_q = torch.gather(target_next, 3, best).squeeze(3)
+            next_tot = self.target_mixer(self.mixer_input(target_next, next_q, F.one_hot(best[..., 0], q_now.shape[-1]),
+                                                          avail[:, 1:], batch["state"][:, 1:])).squeeze(-1)
+            targets = one_step_targets(rewards, terminated, next_tot, self.args.gamma)
+        loss_td, td_error = squared_td_loss(q_tot, targets, mask)
+
+        extra, extra_stats = self.extra_terms(batch, out, target_out, mask)
+        loss = loss_td
+        for weight, value in extra.values():
+            loss = loss + weight * value
+        stats = td_stats(td_error, q_tot, targets, mask)
+        stats.update(extra_stats)
+        return {"loss": loss, "loss_td": loss_td, **{name: value for name, (_, value) in extra.items()}}, stats
+
+    @staticmethod
+    def mixer_input(q: torch.Tensor, chosen: torch.Tensor, choices: torch.Tensor, avail: torch.Tensor,
+                    states: torch.Tensor) -> MixerInput:
+        """A MixerInput from the values over actions ``q [B, T, N, A]``, the chosen ones ``[B, T, N]``,
+        their one-hots and the available actions (for the greedy values)."""
+        max_qs = q.masked_fill(avail == 0, -torch.inf).max(dim=-1).values
+        return MixerInput(chosen, states, choices, torch.where((avail > 0).any(dim=-1), max_qs, 0.0))
 
     def train(self, batch: EpisodeBatch, t_env: int, episode_num: int) -> dict[str, float]:
         """One gradient update on ``batch``; returns the stats of this update."""

@@ -1,4 +1,5 @@
-"""Pieces every value-based learner shares: optimiser, masked means, double-Q action choice."""
+"""Pieces every value-based learner shares: optimiser, masked means, one-step TD targets and
+losses, double-Q action choice."""
 from __future__ import annotations
 
 import logging
@@ -8,7 +9,7 @@ from typing import Iterable
 import torch
 
 
-def build_optimizer(params: Iterable[torch.nn.Parameter], args: SimpleNamespace) -> torch.optim.Optimizer:
+def build_optimiser(params: Iterable[torch.nn.Parameter], args: SimpleNamespace) -> torch.optim.Optimizer:
     """Adam, AdamW (decoupled weight decay, as optax.adamw) or RMSprop (PyMARL's, smoothing
     ``optim_alpha``) from ``lr``, ``optim_eps``, ``weight_decay``."""
     params = list(params)
@@ -25,6 +26,19 @@ def build_optimizer(params: Iterable[torch.nn.Parameter], args: SimpleNamespace)
 def masked_mean(values: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     """Mean of ``values`` over the entries where ``mask`` (same shape, 0/1) is 1."""
     return (values * mask).sum() / mask.sum().clamp(min=1)
+
+
+def one_step_targets(rewards: torch.Tensor, terminated: torch.Tensor, next_values: torch.Tensor, gamma: float) -> torch.Tensor:
+    """``y_t = r_t + gamma (1 - d_t) next_values_t``, all ``[B, T]``."""
+    return rewards + gamma * (1 - terminated) * next_values
+
+
+def squared_td_loss(values: torch.Tensor, targets: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Masked mean of ``(values_t - y_t)^2`` over ``[B, T]``, targets detached; returns ``(loss, td_error [B, T])``.
+
+    Both TD losses of the paper take this form: eq. 6 on ``Phi``'s Q_tot, eq. 3 on ``Psi``'s A_tot."""
+    td_error = values - targets.detach()
+    return masked_mean(td_error**2, mask), td_error
 
 
 def greedy_actions(q: torch.Tensor, avail: torch.Tensor) -> torch.Tensor:

@@ -45,9 +45,9 @@ def test_uint8_observations_change_the_losses_by_under_one_percent(collected):
         terms_exact, _ = learner.compute_losses(exact)
         terms_compact, _ = learner.compute_losses(compact)
         learner.mac.init_hidden(16)
-        q_exact = learner.mac.forward(exact)[0]
+        q_exact = learner.mac.forward(exact).q
         learner.mac.init_hidden(16)
-        q_compact = learner.mac.forward(compact)[0]
+        q_compact = learner.mac.forward(compact).q
     for name, value in terms_exact.items():
         assert abs(float(terms_compact[name]) - float(value)) <= 0.01 * abs(float(value)) + 1e-6, name
     agreement = (q_exact.argmax(-1) == q_compact.argmax(-1))[filled].float().mean()

@@ -35,8 +35,8 @@ def test_forward_per_step_matches_the_sequence():
     mac, batch = make_mac(obs_last_action=True, obs_agent_id=True)
     with torch.no_grad():
         mac.init_hidden(2)
-        sequence = mac.forward(batch)
+        sequence = mac.forward(batch).q
         mac.init_hidden(2)
-        steps = [mac.forward(batch, t) for t in range(batch.max_seq_length)]
+        steps = [mac.forward(batch, t).q for t in range(batch.max_seq_length)]
     assert sequence.shape == (2, batch.max_seq_length, TINY_INFO["n_agents"], TINY_INFO["n_actions"])
     assert torch.allclose(torch.stack(steps, dim=1), sequence, atol=1e-6)

@@ -42,7 +42,7 @@ def test_test_rollout_records_the_argmax_subtask_of_each_step(runner):
     # actions greedy on those subtasks' heads
     with torch.no_grad():
         mac.init_hidden(3)
-        out = mac.forward_subtasks(batch, test_mode=True)
+        out = mac.forward(batch, test_mode=True)
     filled = batch["filled"][:, :, 0].bool()
     assert torch.equal(batch["options"][..., 0][filled], out.logits.argmax(-1)[filled])
     q = out.q.masked_fill(batch["avail_actions"] == 0, -float("inf"))
@@ -68,7 +68,7 @@ def test_step_outputs_have_per_env_layout(runner):
     runner, mac = runner
     batch = runner.run(test_mode=True)
     mac.init_hidden(3)
-    out = mac.forward_subtasks(batch, t=0, test_mode=True)
+    out = mac.forward(batch, t=0, test_mode=True)
     assert out.q.shape == (3, 2, 3) and out.logits.shape == (3, 2, 3) and out.selection.shape == (3, 2, 3)
     assert mac.hidden_states.shape == (1, 6, 16)
-    assert mac.forward(batch, t=1, test_mode=True).shape == (3, 2, 3)
+    assert mac.forward(batch, t=1, test_mode=True).q.shape == (3, 2, 3)

@@ -35,10 +35,12 @@ def force_heads(mac, action_bias, option_bias):
 def test_forward_shapes_and_fields_written():
     mac, batch = make_mac()
     mac.init_hidden(3)
-    q_actions, q_options = mac.forward(batch, 0)
-    assert q_actions.shape == (3, 2, 2, 3) and q_options.shape == (3, 2, 2)
+    out = mac.forward(batch, 0)
+    assert out.q.shape == (3, 2, 2, 3) and out.option_q.shape == (3, 2, 2)
+    assert out.logits is None and out.hidden.shape == (1, 6, mac.args.rnn_hidden_dim)
     mac.init_hidden(3)
-    q_actions, q_options = mac.forward(batch)
+    out = mac.forward(batch)
+    q_actions, q_options = out.q, out.option_q
     assert q_actions.shape == (3, 5, 2, 2, 3) and q_options.shape == (3, 5, 2, 2)
     mac.init_hidden(3)
     actions = mac.select_actions(batch, t_ep=0, t_env=0)

@@ -98,9 +98,9 @@ def test_ldsa_subtask_logits_restart_with_the_episode():
     chunk = as_one_chunk(episodes, scheme, groups, preprocess)
     mac = learner.mac
     mac.init_hidden(2)
-    per_episode = mac.forward_subtasks(episodes, test_mode=True)
+    per_episode = mac.forward(episodes, test_mode=True)
     mac.init_hidden(1)
-    in_chunk = mac.forward_subtasks(chunk, test_mode=True)
+    in_chunk = mac.forward(chunk, test_mode=True)
     n0 = LENGTHS[0] + 1
     assert torch.allclose(in_chunk.logits[0, :n0], per_episode.logits[0, :n0], atol=1e-6)
     assert torch.allclose(in_chunk.logits[0, n0:], per_episode.logits[1, :LENGTHS[1] + 1], atol=1e-6)

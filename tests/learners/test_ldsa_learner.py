@@ -70,9 +70,9 @@ def test_total_loss_is_td_minus_diversity_plus_stability_by_hand():
             mac.agent.hyper_w.weight.zero_()
             mac.agent.hyper_b.weight.zero_()
         learner.mac.init_hidden(2)
-        out = learner.mac.forward_subtasks(batch, test_mode=True)
+        out = learner.mac.forward(batch, test_mode=True)
         learner.target_mac.init_hidden(2)
-        tq = learner.target_mac.forward(batch, test_mode=True)
+        tq = learner.target_mac.forward(batch, test_mode=True).q
         phi = learner.mac.agent.subtask_representations()
     q, p = out.q, out.logits.softmax(-1)
     td_sq, td_count, ce, ce_count = 0.0, 0, 0.0, 0
@@ -90,7 +90,7 @@ def test_total_loss_is_td_minus_diversity_plus_stability_by_hand():
                     ce_count += 1
     diversity = sum(float(((phi[k] - phi[j]) ** 2).sum()) for k in range(3) for j in range(3)) / 6
     stats = learner.train(batch, t_env=0, episode_num=0)
-    assert stats["td_loss"] == pytest.approx(td_sq / td_count, rel=1e-5)
+    assert stats["loss_td"] == pytest.approx(td_sq / td_count, rel=1e-5)
     assert stats["subtask_diversity"] == pytest.approx(diversity, rel=1e-5)
     assert stats["selection_stability"] == pytest.approx(ce / ce_count, rel=1e-5)
     assert stats["loss"] == pytest.approx(td_sq / td_count - 0.5 * diversity + 0.25 * ce / ce_count, rel=1e-5)
@@ -118,7 +118,7 @@ def test_padding_does_not_change_the_loss():
     expected = learner.train(batch, 0, 0)
     torch.manual_seed(7)  # the same Gumbel draws in both updates
     got = other.train(noisy, 0, 0)
-    for key in ("loss", "td_loss", "selection_stability"):
+    for key in ("loss", "loss_td", "selection_stability"):
         assert got[key] == pytest.approx(expected[key], rel=1e-6), key
 
 

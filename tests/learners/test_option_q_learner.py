@@ -7,6 +7,7 @@ import torch
 
 from components.episode_buffer import EpisodeBatch
 from learners.option_losses import individual_option_advantage, option_kl_loss_eq5
+from modules.mixers.input import MixerInput
 from modules.mixers.vdn_state import VDNStateMixer
 from tests_support import build_learner, make_args
 
@@ -54,9 +55,10 @@ def forward_both(learner, batch):
     """Online and target ``(q_actions, q_options)`` as float64, the inputs of every hand computation."""
     with torch.no_grad():
         learner.mac.init_hidden(batch.batch_size)
-        qa, qo = learner.mac.forward(batch)
+        out = learner.mac.forward(batch)
         learner.target_mac.init_hidden(batch.batch_size)
-        tqa, tqo = learner.target_mac.forward(batch)
+        target = learner.target_mac.forward(batch)
+    qa, qo, tqa, tqo = out.q, out.option_q, target.q, target.option_q
     return qa.double(), qo.double(), tqa.double(), tqo.double()
 
 
@@ -357,5 +359,6 @@ def test_vdn_state_mixer_adds_a_state_value():
     args = make_args(mixing_embed_dim=4, mixer_init_scale=1.0)
     mixer = VDNStateMixer(3, 2, args)
     qs, states = torch.tensor([[[-1.0, -2.0, 0.0]]]), torch.tensor([[[0.3, -0.7]]])
-    assert mixer(qs, states).item() == pytest.approx(-3.0 + mixer.value(states).item())
+    inputs = MixerInput(qs, states, torch.zeros(1, 1, 3, 2), torch.zeros_like(qs))
+    assert mixer(inputs).item() == pytest.approx(-3.0 + mixer.value(states).item())
     assert not math.isclose(mixer.value(states).item(), 0.0)

@@ -38,9 +38,9 @@ def test_loss_equals_hand_computed_double_q_td():
             p.add_(torch.randn_like(p) * 0.5)
     with torch.no_grad():
         learner.mac.init_hidden(2)
-        q = learner.mac.forward(batch)
+        q = learner.mac.forward(batch).q
         learner.target_mac.init_hidden(2)
-        tq = learner.target_mac.forward(batch)
+        tq = learner.target_mac.forward(batch).q
     expected_sq, count = 0.0, 0
     for b, n in enumerate((3, 2)):
         for t in range(n):

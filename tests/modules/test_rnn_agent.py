@@ -7,11 +7,11 @@ def test_sequence_equals_step_by_step():
     torch.manual_seed(0)
     agent = RNNAgent(input_shape=6, n_actions=4, hidden_dim=8)
     inputs = torch.randn(5, 7, 6)
-    q_seq, h_seq = agent(inputs, agent.init_hidden(5))
+    q_seq, h_seq = agent(inputs, agent.init_hidden(5))[:2]
     hidden = agent.init_hidden(5)
     steps = []
     for t in range(7):
-        q, hidden = agent(inputs[:, t : t + 1], hidden)
+        q, hidden = agent(inputs[:, t : t + 1], hidden)[:2]
         steps.append(q)
     assert q_seq.shape == (5, 7, 4)
     assert torch.allclose(q_seq, torch.cat(steps, dim=1), atol=1e-6)

@@ -4,14 +4,13 @@ See docs/ldsa.md for the architecture and how it maps onto the two reference cod
 """
 from __future__ import annotations
 
-from typing import NamedTuple
-
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
 # The JAX port of LDSA leaves its orthogonal inits commented out, so it trains with flax's
 # Dense defaults: lecun_linear_.
+from modules.agents.output import AgentOutput
 from modules.gru import run_gru
 from modules.init import init_gru_, lecun_linear_
 
@@ -36,15 +35,6 @@ def select_subtasks(logits: torch.Tensor, test_mode: bool) -> torch.Tensor:
     return straight_through_onehot(logits + gumbel)
 
 
-class LDSAOutput(NamedTuple):
-    """One forward pass of LDSAAgent over ``BN = batch*agents`` sequences of length T."""
-
-    q: torch.Tensor  # [BN, T, n_actions]: the selected subtask's Q head
-    logits: torch.Tensor  # [BN, T, K]: e_i . phi_k
-    selection: torch.Tensor  # [BN, T, K]: one-hot (straight-through in training)
-    hidden: torch.Tensor  # [1, BN, 2H]: trajectory-encoder GRU state, then policy-trunk GRU state
-
-
 class LDSAAgent(nn.Module):
     """LDSA's parameter-shared agent.
 
@@ -57,7 +47,13 @@ class LDSAAgent(nn.Module):
     ``Q^k = g W_k + b_k`` (``W_k = Linear(d, H*A)(phi_k)``, ``b_k = Linear(d, A)(phi_k)``), and
     the agent's Q is the selected head ``sum_k onehot_k Q^k``: the decoder never moves phi,
     the straight-through selection does.
+
+    ``forward`` returns AgentOutput(q [BN, T, A] of the selected head, hidden [1, BN, 2H] (the
+    trajectory encoder's GRU state, then the policy trunk's), logits [BN, T, K] = e_i . phi_k,
+    selection [BN, T, K]).
     """
+
+    kind = "subtasks"
 
     def __init__(self, input_shape: int, n_actions: int, hidden_dim: int, n_subtasks: int, subtask_dim: int):
         super().__init__()
@@ -106,13 +102,13 @@ class LDSAAgent(nn.Module):
         weights = self.hyper_w(phi).view(self.n_subtasks, self.hidden_dim, self.n_actions)
         return torch.einsum("nth,kha->ntka", g, weights) + self.hyper_b(phi)
 
-    def forward(self, inputs: torch.Tensor, hidden: torch.Tensor, test_mode: bool = False,
-                starts: torch.Tensor | None = None) -> LDSAOutput:
+    def forward(self, inputs: torch.Tensor, hidden: torch.Tensor, starts: torch.Tensor | None = None,
+                test_mode: bool = False) -> AgentOutput:
         """Run ``inputs [BN, T, in]`` from ``hidden [1, BN, 2H]``, restarting at ``starts [BN, T]``;
-        see LDSAOutput for shapes."""
+        Gumbel subtask samples in training, argmax in ``test_mode``."""
         e, g, hidden = self.encode(inputs, hidden, starts)
         phi = self.subtask_representations()
         logits = e @ phi.T
         selection = select_subtasks(logits, test_mode)
         q = (selection.unsqueeze(-1) * self.subtask_heads(g, phi)).sum(dim=-2)
-        return LDSAOutput(q, logits, selection, hidden)
+        return AgentOutput(q, hidden, logits=logits, selection=selection)

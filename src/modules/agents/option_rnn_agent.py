@@ -4,6 +4,7 @@ from __future__ import annotations
 import torch
 import torch.nn as nn
 
+from modules.agents.output import AgentOutput
 from modules.agents.rnn_agent import RNNAgent
 from modules.init import orthogonal_linear_
 
@@ -18,8 +19,10 @@ class OptionRNNAgent(RNNAgent):
       action values entirely and the learner gathers whichever option it needs.
 
     ``forward(inputs [B*N, T, input_dim], hidden [1, B*N, H], starts [B*N, T] | None)`` ->
-    ``(q_actions [B*N, T, n_options, n_actions], q_options [B*N, T, n_options], hidden)``.
+    ``AgentOutput(q [B*N, T, n_options, n_actions], hidden, option_q [B*N, T, n_options])``.
     """
+
+    kind = "options"
 
     def __init__(self, input_shape: int, n_actions: int, hidden_dim: int, init_scale: float = 1.0, n_options: int = 4):
         super().__init__(input_shape, n_actions, hidden_dim, init_scale)
@@ -30,8 +33,8 @@ class OptionRNNAgent(RNNAgent):
         orthogonal_linear_(self.fc2, init_scale)
         orthogonal_linear_(self.fc_option, init_scale)
 
-    def forward(self, inputs: torch.Tensor, hidden: torch.Tensor,
-                starts: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def forward(self, inputs: torch.Tensor, hidden: torch.Tensor, starts: torch.Tensor | None = None,
+                test_mode: bool = False) -> AgentOutput:
         h, hidden = self.encode(inputs, hidden, starts)
         q_actions = self.fc2(h).view(*h.shape[:-1], self.n_options, self.n_actions)
-        return q_actions, self.fc_option(h), hidden
+        return AgentOutput(q_actions, hidden, option_q=self.fc_option(h))

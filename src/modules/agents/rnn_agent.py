@@ -4,6 +4,7 @@ from __future__ import annotations
 import torch
 import torch.nn as nn
 
+from modules.agents.output import AgentOutput
 from modules.gru import run_gru
 from modules.init import init_gru_, orthogonal_linear_
 
@@ -12,9 +13,12 @@ class RNNAgent(nn.Module):
     """Per-agent Q-network over action values.
 
     ``forward(inputs [B*N, T, input_dim], hidden [1, B*N, H], starts [B*N, T] | None)
-    -> (q [B*N, T, n_actions], hidden)``. A whole padded episode runs through one fused ``nn.GRU``
-    call; rollouts call it with T = 1; ``starts`` marks episode starts inside a row (chunks).
+    -> AgentOutput(q [B*N, T, n_actions], hidden)``. A whole padded episode runs through one fused
+    ``nn.GRU`` call; rollouts call it with T = 1; ``starts`` marks episode starts inside a row (chunks).
     """
+
+    # what the controllers that drive it must expect (controllers/compatibility.py)
+    kind = "actions"
 
     def __init__(self, input_shape: int, n_actions: int, hidden_dim: int, init_scale: float = 1.0):
         super().__init__()
@@ -35,7 +39,7 @@ class RNNAgent(nn.Module):
         x = torch.relu(self.fc1(inputs))
         return run_gru(self.rnn, x, hidden, starts)
 
-    def forward(self, inputs: torch.Tensor, hidden: torch.Tensor,
-                starts: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    def forward(self, inputs: torch.Tensor, hidden: torch.Tensor, starts: torch.Tensor | None = None,
+                test_mode: bool = False) -> AgentOutput:
         h, hidden = self.encode(inputs, hidden, starts)
-        return self.fc2(h), hidden
+        return AgentOutput(self.fc2(h), hidden)

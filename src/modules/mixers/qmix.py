@@ -6,10 +6,11 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from modules.init import orthogonal_linear_
+from modules.mixers.input import MixerInput
 
 
 class QMixer(nn.Module):
-    """``forward(agent_qs [B, T, N], states [B, T, S]) -> q_tot [B, T, 1]``.
+    """``forward(MixerInput) -> q_tot [B, T, 1]`` from ``qs [B, T, N]`` and ``states [B, T, S]``.
 
     q_tot = ELU(q . |W1(s)| + b1(s)) . |W2(s)| + b2(s), with W1, W2 two-layer hypernetworks
     (hidden ``hypernet_embed``), b1 one layer, b2 two layers (hidden ``mixing_embed_dim``), as
@@ -30,10 +31,10 @@ class QMixer(nn.Module):
             if isinstance(module, nn.Linear):
                 orthogonal_linear_(module, args.mixer_init_scale)
 
-    def forward(self, agent_qs: torch.Tensor, states: torch.Tensor) -> torch.Tensor:
-        lead = agent_qs.shape[:-1]
-        qs = agent_qs.reshape(-1, 1, self.n_agents)
-        s = states.reshape(qs.shape[0], -1)
+    def forward(self, inputs: MixerInput) -> torch.Tensor:
+        lead = inputs.qs.shape[:-1]
+        qs = inputs.qs.reshape(-1, 1, self.n_agents)
+        s = inputs.states.reshape(qs.shape[0], -1)
         w1 = self.hyper_w1(s).abs().view(-1, self.n_agents, self.embed_dim)
         b1 = self.hyper_b1(s).view(-1, 1, self.embed_dim)
         hidden = F.elu(torch.bmm(qs, w1) + b1)

@@ -5,10 +5,11 @@ import torch
 import torch.nn as nn
 
 from modules.init import orthogonal_linear_
+from modules.mixers.input import MixerInput
 
 
 class VDNStateMixer(nn.Module):
-    """``forward(agent_qs [B, T, N], states [B, T, S]) -> [B, T, 1]`` = sum_i agent_qs_i + V(s).
+    """``forward(MixerInput) -> [B, T, 1]`` = sum_i qs_i + V(states).
 
     DIOMIX mixes individual option advantages A^i <= 0 (zero at each agent's greedy option):
     a pure sum of them is <= 0 and cannot fit positive returns, so V(s) (a two-layer MLP of the
@@ -24,5 +25,5 @@ class VDNStateMixer(nn.Module):
             if isinstance(module, nn.Linear):
                 orthogonal_linear_(module, args.mixer_init_scale)
 
-    def forward(self, agent_qs: torch.Tensor, states: torch.Tensor) -> torch.Tensor:
-        return agent_qs.sum(dim=-1, keepdim=True) + self.value(states)
+    def forward(self, inputs: MixerInput) -> torch.Tensor:
+        return inputs.qs.sum(dim=-1, keepdim=True) + self.value(inputs.states)

@@ -1,0 +1,27 @@
+"""AgentOutput: what every agent's forward pass returns, and what every controller passes on."""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import torch
+
+
+class AgentOutput(NamedTuple):
+    """One forward pass over ``BN = batch * agents`` sequences of length T.
+
+    An agent returns its fields as ``[BN, T, ...]``; a controller lays them out per batch,
+    ``[B, T, N, ...]`` (``[B, N, ...]`` for a single rollout step). Fields an agent does not
+    compute are None.
+
+    q:          action values, ``[..., A]``; for option agents one row per option, ``[..., O, A]``
+    hidden:     the recurrent state after the last step, ``[1, BN, H]`` (never re-laid out)
+    option_q:   option values Q_Omega, ``[..., O]`` (DIOMIX agents)
+    logits:     subtask selection logits, ``[..., K]`` (LDSA)
+    selection:  one-hot subtask choice, ``[..., K]`` (LDSA; straight-through in training)
+    """
+
+    q: torch.Tensor
+    hidden: torch.Tensor
+    option_q: torch.Tensor | None = None
+    logits: torch.Tensor | None = None
+    selection: torch.Tensor | None = None
