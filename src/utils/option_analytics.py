@@ -32,7 +32,11 @@ def option_stats(options: torch.Tensor, actions: torch.Tensor, mask: torch.Tenso
       option_switch_rate: share of consecutive step pairs where the option changes,
       option_usage_agent{i}_option{k}: share of agent i's steps under option k,
       option_entropy_agent{i}_option{k}: entropy (nats) of the actions agent i takes under
-        option k (only for options it used); option_entropy_mean: their mean.
+        option k (only for options it used); option_entropy_mean: their mean,
+      option_action_jsd_agent{i}: mean over pairs of options agent i used of the Jensen-Shannon
+        divergence (bits, in [0, 1]) between their action distributions: 0 when the options act
+        alike, 1 when they never take the same action; option_action_jsd_mean: the mean over
+        agents that used two options or more.
     """
     valid = mask.bool()[..., None].expand_as(options)
     pair = valid[:, 1:] & valid[:, :-1]
@@ -51,7 +55,7 @@ def option_stats(options: torch.Tensor, actions: torch.Tensor, mask: torch.Tenso
     flat_valid = valid.reshape(-1, n_agents)
     flat_options = options.reshape(-1, n_agents)
     flat_actions = actions.reshape(-1, n_agents)
-    entropies = []
+    entropies, divergences = [], []
     for i in range(n_agents):
         own = flat_valid[:, i]
         counts = torch.zeros(n_options, n_actions)
@@ -66,9 +70,28 @@ def option_stats(options: torch.Tensor, actions: torch.Tensor, mask: torch.Tenso
                 entropy = float((used * (1 / used).log()).sum())
                 stats[f"option_entropy_agent{i}_option{k}"] = entropy
                 entropies.append(entropy)
+        used_options = [counts[k] / per_option[k] for k in range(n_options) if per_option[k] > 0]
+        pairs = [jensen_shannon_bits(p, q) for a, p in enumerate(used_options) for q in used_options[a + 1:]]
+        if pairs:
+            stats[f"option_action_jsd_agent{i}"] = sum(pairs) / len(pairs)
+            divergences.append(stats[f"option_action_jsd_agent{i}"])
     if entropies:
         stats["option_entropy_mean"] = sum(entropies) / len(entropies)
+    if divergences:
+        stats["option_action_jsd_mean"] = sum(divergences) / len(divergences)
     return stats
+
+
+def jensen_shannon_bits(p: torch.Tensor, q: torch.Tensor) -> float:
+    """JSD(p, q) = (KL(p || m) + KL(q || m)) / 2 with m = (p + q) / 2, in bits, for two
+    distributions over the same actions ``[A]``."""
+    m = (p + q) / 2
+
+    def kl(a: torch.Tensor) -> float:
+        used = a > 0
+        return float((a[used] * (a[used] / m[used]).log2()).sum())
+
+    return (kl(p) + kl(q)) / 2
 
 
 def batch_option_stats(batch: EpisodeBatch, field: str, n_options: int, n_actions: int,

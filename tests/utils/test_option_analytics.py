@@ -40,6 +40,26 @@ def test_usage_and_action_entropy_per_agent_and_option():
     assert stats["option_entropy_mean"] == pytest.approx((h + 0 + 0 + math.log(2)) / 4)
 
 
+def test_action_divergence_between_options():
+    # agent 0: option 0 took actions (0, 1, 0, 0), option 2 took (0): JSD of (3/4, 1/4) and (1, 0);
+    # agent 1: option 1 always action 1, option 0 actions (0, 1): JSD of (0, 1) and (1/2, 1/2)
+    stats = option_stats(OPTIONS, ACTIONS, MASK, n_options=3, n_actions=2)
+
+    def jsd(p, q):
+        m = [(a + b) / 2 for a, b in zip(p, q)]
+        kl = [sum(x * math.log2(x / y) for x, y in zip(d, m) if x > 0) for d in (p, q)]
+        return sum(kl) / 2
+
+    assert stats["option_action_jsd_agent0"] == pytest.approx(jsd([0.75, 0.25], [1.0, 0.0]))
+    assert stats["option_action_jsd_agent1"] == pytest.approx(jsd([0.0, 1.0], [0.5, 0.5]))
+    assert stats["option_action_jsd_mean"] == pytest.approx((jsd([0.75, 0.25], [1.0, 0.0]) + jsd([0.0, 1.0], [0.5, 0.5])) / 2)
+    # disjoint actions: 1 bit; one option only: no pair, no statistic
+    disjoint = option_stats(torch.tensor([[[0], [1]]]), torch.tensor([[[0], [1]]]), torch.tensor([[1, 1]]), 2, 2)
+    assert disjoint["option_action_jsd_agent0"] == pytest.approx(1.0)
+    single = option_stats(torch.tensor([[[0], [0]]]), torch.tensor([[[0], [1]]]), torch.tensor([[1, 1]]), 2, 2)
+    assert "option_action_jsd_agent0" not in single and "option_action_jsd_mean" not in single
+
+
 def test_episodes_are_separate_runs():
     options = torch.tensor([[[1], [1], [0]], [[1], [1], [1]]])
     mask = torch.tensor([[1, 1, 0], [1, 1, 1]])
