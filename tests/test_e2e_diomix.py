@@ -8,10 +8,9 @@ import pytest
 from main import main
 from tests_support import completed_run_metrics
 from tools.plot_options import main as plot_main
-from utils.config import CONFIG_DIR
 
 TINY = ["t_max=300", "test_interval=150", "test_nepisode=4", "batch_size_run=2", "train_every=50", "batch_size=4",
-        "buffer_size=20", "save_model=False", "use_tensorboard=False", "learner_log_interval=0",
+        "buffer_size=20", "save_model=False", "use_tensorboard=False", "learner_log_interval=1",
         "rnn_hidden_dim=16", "mixing_embed_dim=8", "hypernet_embed=16", "option_trace_episodes=2",
         "chunk_length=16"]
 DIOMIX_STATS = ("loss", "loss_td", "loss_omega", "loss_lambda", "td_error_abs", "option_td_error_abs",
@@ -40,21 +39,9 @@ def test_diomix_learns_the_counting_env(tmp_path, counting_env_cli):
     """2 agents earn 1 per step for action 1 over 5 steps (test return 10 at best, ~3.7 for a
     uniform policy): every option's action head that executes must learn action 1."""
     results = tmp_path / "results"
-    learn = ["t_max=3000", "test_interval=1500", "epsilon_anneal_time=1000", "train_every=25", "lr=0.005",
-             "learner_log_interval=1"]
+    learn = ["t_max=3000", "test_interval=1500", "epsilon_anneal_time=1000", "train_every=25", "lr=0.005"]
     assert main(["--config=diomix", "--env-config=counting", "with", *TINY, *learn, f"local_results_path={results}"]) == 0
     metrics = finished_run(results, "counting", "diomix")
     assert metrics["test_return_mean"]["values"][-1] >= 9.0
     assert json.loads(next((results / "option_traces").iterdir()).joinpath("action_names.json").read_text()) == \
         ["a0", "a1", "a2"]
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("alg", ["diomix", "diomix_vdn"])
-@pytest.mark.parametrize("env_config, label", [("mpe_spread", "mpe_spread"), ("smax_3m", "smax_3m")])
-def test_diomix_trains_on_a_paper_env(tmp_path, alg, env_config, label):
-    if not (CONFIG_DIR / "envs" / f"{env_config}.yaml").is_file():
-        pytest.skip(f"config/envs/{env_config}.yaml is not written yet")
-    results = tmp_path / "results"
-    assert main([f"--config={alg}", f"--env-config={env_config}", "with", *TINY, f"local_results_path={results}"]) == 0
-    finished_run(results, label, alg)

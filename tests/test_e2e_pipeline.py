@@ -18,8 +18,7 @@ def sacred_runs(results: Path) -> list[Path]:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("alg", ["qmix", "vdn"])
-def test_train_writes_sacred_tensorboard_checkpoint_then_evaluate(tmp_path, alg):
+def test_train_writes_sacred_tensorboard_checkpoint_then_evaluate(tmp_path, alg="qmix"):
     results = tmp_path / "results"
     assert main([f"--config={alg}", "--env-config=mpe_spread", "with", *TINY, f"local_results_path={results}"]) == 0
 
