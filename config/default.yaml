@@ -1,5 +1,6 @@
 # Defaults of every config key: this file is the schema. A key that is not here is rejected;
-# a value must have the type of the default here (ints are accepted for floats). Merge order: default -> envs/ENV -> algs/ALG -> `with`.
+# a value must have the type of the default here (ints are accepted for floats) and lie in its range
+# (RANGES in src/utils/config.py, e.g. gamma in [0, 1], lr > 0, counts and intervals >= 1). Merge order: default -> envs/ENV -> algs/ALG -> `with`.
 
 # --- run ---
 name: ""                       # run name; "" uses the alg config's name

@@ -7,16 +7,28 @@ then runs it as a sacred experiment observed at results/sacred/<env>/<alg>/<id>/
 from __future__ import annotations
 
 import json
+import os
 import random
 import sys
+import tempfile
+from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
-from utils.checkpoint import CheckpointError, find_checkpoint, load_state_dicts
+from utils.checkpoint import CheckpointError, find_checkpoint, load_state_dicts, read_checkpoint_config
 from utils.config import ConfigError, build_config, merge_resume_config
+from utils.preemption import EXIT_PREEMPTED, Aborted, Preempted, StopRequest
+from utils.run_lock import run_lock
+
+# Exit statuses (docs/lifecycle.md): 0 completed, 1 the run failed (sacred FAILED), 2 bad input
+# (nothing written), EXIT_PREEMPTED (75) stopped by a signal after writing a checkpoint,
+# 128 + N aborted by signal N without a checkpoint (a second signal, or one outside the training
+# loop: 130 is Ctrl-C).
+EXIT_FAILED = 1
+EXIT_BAD_INPUT = 2
 
 
 def parse_argv(argv: list[str]) -> tuple[str, str, list[str]]:
@@ -102,22 +114,21 @@ def check_buffer_fits(config: dict[str, Any], env_info: dict[str, Any], extra_sc
 
 def check_checkpoints(config: dict[str, Any]) -> dict[str, Any]:
     """Resolve ``resume`` / ``checkpoint_path`` and check their files against the model before
-    anything runs (a missing, corrupt or mismatched checkpoint leaves no output); returns the
-    config to run (for ``resume``, the checkpoint's own config with the allowed changes)."""
-    if config["checkpoint_path"]:
-        check_fits_model(config, find_checkpoint(config["checkpoint_path"], config["load_step"]))
+    anything runs (a missing, corrupt, unsafe or mismatched checkpoint leaves no output); returns
+    the config to run (for ``resume``, the checkpoint's own config with the allowed changes).
+
+    A resumed run's ``checkpoint_path`` (it was warm-started from there) is provenance only:
+    the resumed networks come from ``resume``, so that source need not exist any more."""
     if not config["resume"]:
+        if config["checkpoint_path"]:
+            check_fits_model(config, find_checkpoint(config["checkpoint_path"], config["load_step"]))
         return config
     path = find_checkpoint(config["resume"])
-    saved_path = path / "config.json"
-    if not (path / "state.pt").is_file() or not saved_path.is_file():
-        raise CheckpointError(f"{path} is not a full-state checkpoint (state.pt and config.json are needed to resume)")
-    load_state_dicts(path / "state.pt", {})
-    try:
-        saved = json.loads(saved_path.read_text())
-    except (OSError, json.JSONDecodeError) as err:
-        raise CheckpointError(f"cannot read {saved_path}: {err}") from err
+    saved = read_checkpoint_config(path)
+    if not (path / "state.pt").is_file():
+        raise CheckpointError(f"{path} is not a full-state checkpoint (state.pt is needed to resume)")
     config = merge_resume_config(config, saved, int(path.name))
+    load_state_dicts(path / "state.pt", {})
     check_fits_model(config, path)
     return config
 
@@ -135,6 +146,24 @@ def check_fits_model(config: dict[str, Any], path: Path) -> None:
         state.runner.close_env()
 
 
+def check_writable(config: dict[str, Any]) -> None:
+    """Create the results folders this run writes to and a probe file in each, so that a
+    read-only folder stops the run now, not at its first checkpoint hours later."""
+    results = Path(config["local_results_path"])
+    folders = [results, results / "sacred"]
+    if config["save_model"] and not config["evaluate"]:
+        folders.append(results / "models")
+    if config["use_tensorboard"]:
+        folders.append(results / "tb_logs")
+    for folder in folders:
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryFile(dir=folder):
+                pass
+        except OSError as err:
+            raise ConfigError(f"results folder {folder} is not writable: {err.strerror or err}") from err
+
+
 def seed_everything(seed: int) -> None:
     random.seed(seed)
     np.random.seed(seed)
@@ -142,17 +171,51 @@ def seed_everything(seed: int) -> None:
 
 
 def main(argv: list[str]) -> int:
+    """Check the command line, its config and checkpoints, then run it; returns the exit status."""
     try:
         alg, env, overrides = parse_argv(argv)
         config = build_config(alg, env, overrides)
         check_components(config)
         config = check_checkpoints(config)
+        check_writable(config)
     except (ConfigError, CheckpointError) as err:
         print(f"config error: {err}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
+    with ExitStack() as stack:
+        if config["resume"] and not config["evaluate"]:
+            try:  # before sacred starts: a refused second writer leaves no record
+                stack.enter_context(run_lock(find_checkpoint(config["resume"]).parent))
+            except CheckpointError as err:
+                print(f"config error: {err}", file=sys.stderr)
+                return EXIT_BAD_INPUT
+        return run_experiment(config)
 
-    from sacred import SETTINGS, Experiment
+
+def atomic_file_observer(directory: Path):
+    """sacred's FileStorageObserver, writing each JSON record (run.json, metrics.json, ...) to a
+    temporary file renamed over the old one: a full disk leaves the previous record whole,
+    never one cut mid-write."""
     from sacred.observers import FileStorageObserver
+
+    class AtomicFileStorageObserver(FileStorageObserver):
+        def save_json(self, obj: Any, filename: str) -> None:
+            from sacred.serializer import flatten
+
+            target = Path(self.dir) / filename
+            tmp = target.with_name(f".{filename}.tmp")
+            try:
+                tmp.write_text(json.dumps(flatten(obj), sort_keys=True, indent=2))
+                os.replace(tmp, target)
+            except OSError:
+                tmp.unlink(missing_ok=True)
+                raise
+
+    return AtomicFileStorageObserver(str(directory))
+
+
+def run_experiment(config: dict[str, Any]) -> int:
+    """Run ``config`` as a sacred experiment; returns the exit status."""
+    from sacred import SETTINGS, Experiment
     from sacred.utils import apply_backspaces_and_linefeeds
 
     from run import env_label, run
@@ -163,7 +226,7 @@ def main(argv: list[str]) -> int:
     experiment.captured_out_filter = apply_backspaces_and_linefeeds
     experiment.add_config(config)
     sacred_dir = Path(config["local_results_path"]) / "sacred" / env_label(config) / config["name"]
-    experiment.observers.append(FileStorageObserver(str(sacred_dir)))
+    experiment.observers.append(atomic_file_observer(sacred_dir))
 
     @experiment.main
     def sacred_main(_run):
@@ -171,13 +234,20 @@ def main(argv: list[str]) -> int:
         return run(_run, config)
 
     try:
-        experiment.run()
+        with StopRequest(graceful=False):  # run.train() makes the loop's own signals graceful
+            experiment.run()
+    except Preempted as err:
+        print(f"interrupted: {err}", file=sys.stderr)
+        return EXIT_PREEMPTED
+    except Aborted as err:
+        print(f"interrupted: {err}", file=sys.stderr)
+        return 128 + err.signum
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
     except Exception as err:
         print(f"run failed: {type(err).__name__}: {err}", file=sys.stderr)
-        return 1
+        return EXIT_FAILED
     return 0
 
 

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import json
 import os
-import random
 import time
 from dataclasses import asdict, dataclass
 from datetime import datetime
@@ -11,7 +10,6 @@ from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
 
-import numpy as np
 import torch
 
 from components import build_replay_buffer
@@ -25,6 +23,9 @@ from runners import REGISTRY as runner_registry
 from utils.checkpoint import CheckpointError, find_checkpoint, load_state_dicts, save_state_dicts, write_checkpoint_dir
 from utils.logging import Logger, get_console_logger
 from utils.option_analytics import action_names, batch_option_stats, write_action_names, write_trace
+from utils.preemption import Preempted, StopRequest
+from utils.rng import global_rng_state, set_global_rng_state
+from utils.run_lock import run_lock
 from utils.timing import format_seconds, time_left
 
 ENV_SIZES = ("n_agents", "n_actions", "obs_shape", "state_shape", "episode_limit")
@@ -76,6 +77,7 @@ class Run:
     logger: Logger
     loop: LoopState
     device: torch.device
+    saved_at: int = -1  # t_env of the last checkpoint this process wrote
 
     @property
     def models_dir(self) -> Path:
@@ -146,7 +148,10 @@ def run(sacred_run, config: dict[str, Any]) -> dict[str, float]:
     try:
         if config["evaluate"]:
             return evaluate(runner, logger)
-        return train(state)
+        if not config["save_model"]:
+            return train(state)
+        with run_lock(state.models_dir):
+            return train(state)
     finally:
         runner.close_env()
         logger.close()
@@ -159,10 +164,24 @@ def evaluate(runner, logger: Logger) -> dict[str, float]:
     return stats
 
 
+class NonFiniteParametersError(FloatingPointError):
+    """A network parameter became NaN or infinite: the run fails rather than save or report it."""
+
+
 def train(state: Run) -> dict[str, float]:
     """The training loop: collect ``batch_size_run`` episodes, then ``updates_per_train``
     gradient updates per ``train_every`` env transitions collected; test, log, then save (last,
-    so that a checkpoint holds the state at the end of an iteration)."""
+    so that a checkpoint holds the state at the end of an iteration).
+
+    After the loop the final checkpoint is written *before* the final test phase, so that it
+    holds the same state as the end of that iteration in a run with a higher ``t_max`` (the
+    test phase advances the test envs' seed generator). On SIGTERM / SIGINT / SIGHUP the current
+    iteration ends, a checkpoint is written and Preempted raised (utils/preemption.py)."""
+    with StopRequest() as stop:
+        return train_loop(state, stop)
+
+
+def train_loop(state: Run, stop: StopRequest) -> dict[str, float]:
     args, runner, buffer, learner, logger, loop = (state.args, state.runner, state.buffer, state.learner,
                                                    state.logger, state.loop)
     console = logger.console
@@ -187,6 +206,7 @@ def train(state: Run) -> dict[str, float]:
                     learner.train(sample, runner.t_env, runner.episode)
                 except NonFiniteLossError as err:
                     raise NonFiniteLossError(err.term, err.t_env, last_checkpoint_note(state)) from None
+        check_finite_parameters(state)
         train_s += time.time() - tock
 
         if runner.t_env - loop.last_test >= args.test_interval:
@@ -207,9 +227,10 @@ def train(state: Run) -> dict[str, float]:
         if args.save_model and runner.t_env - loop.last_save >= args.save_model_interval:
             loop.last_save = runner.t_env
             save_run_checkpoint(state)
+        if stop.signum is not None:
+            raise Preempted(stop.signum, runner.t_env, str(save_final_checkpoint(state) or ""))
+    save_final_checkpoint(state)
     last_test_stats = run_test(runner, logger, state.token)
-    if args.save_model:
-        save_run_checkpoint(state)
     elapsed = time.time() - start
     logger.print_recent_stats(f"finished: t_env {runner.t_env} in {format_seconds(elapsed)}")
     return {**last_test_stats, "env_steps_per_s": (runner.t_env - t_start) / max(elapsed, 1e-9),
@@ -238,9 +259,32 @@ def run_test(runner, logger: Logger, token: str = "") -> dict[str, float]:
     return {key: values[-1][1] for key, values in logger.recent.items() if key.startswith("test_")}
 
 
+def check_finite_parameters(state: Run) -> None:
+    """Raise NonFiniteParametersError naming the first non-finite network tensor (also when
+    ``skip_nonfinite_updates`` kept every loss finite) and the last good checkpoint."""
+    for name, module in state.learner.modules().items():
+        for key, tensor in module.state_dict().items():
+            if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all()):
+                raise NonFiniteParametersError(f"network tensor '{name}.{key}' is not finite at t_env "
+                                               f"{state.runner.t_env}; {last_checkpoint_note(state)}")
+
+
+def save_final_checkpoint(state: Run) -> Path | None:
+    """The checkpoint at the end of training or on a stop signal, unless this iteration already
+    wrote it; ``loop.last_save`` stays, so a resumed run saves when the uninterrupted one does."""
+    if not state.args.save_model:
+        return None
+    if state.saved_at == state.runner.t_env:
+        return state.models_dir / str(state.saved_at)
+    return save_run_checkpoint(state)
+
+
 def save_run_checkpoint(state: Run) -> Path:
     """Write ``results/models/<token>/<t_env>/`` atomically: ``learner.pt`` (networks, targets,
-    optimiser), ``state.pt`` (counters, replay buffer, RNG states) and ``config.json``."""
+    optimiser), ``state.pt`` (counters, replay buffer, RNG states) and ``config.json``; never
+    for non-finite networks (NonFiniteParametersError)."""
+    check_finite_parameters(state)
+
     def write(directory: Path) -> None:
         state.learner.save_models(directory)
         save_state_dicts({
@@ -248,12 +292,13 @@ def save_run_checkpoint(state: Run) -> Path:
             "runner": state.runner.state_dict(),
             "buffer": state.buffer.state_dict() if state.args.save_buffer else None,
             "loop": asdict(state.loop),
-            "rng": {"python": random.getstate(), "numpy": np.random.get_state(), "torch": torch.get_rng_state()},
+            "rng": global_rng_state(),
         }, directory / "state.pt")
         config = {k: v for k, v in vars(state.args).items() if k not in ENV_SIZES}
         (directory / "config.json").write_text(json.dumps(config, indent=2, sort_keys=True))
 
     path = write_checkpoint_dir(state.models_dir, state.runner.t_env, write, state.args.keep_checkpoints)
+    state.saved_at = state.runner.t_env
     state.logger.console.info(f"saved checkpoint {path}")
     return path
 
@@ -266,9 +311,8 @@ def load_run_checkpoint(state: Run, path: Path) -> None:
     if saved["buffer"] is not None:
         state.buffer.load_state_dict(saved["buffer"])
     state.loop = LoopState(**saved["loop"])
-    random.setstate(saved["rng"]["python"])
-    np.random.set_state(saved["rng"]["numpy"])
-    torch.set_rng_state(saved["rng"]["torch"])
+    state.saved_at = state.runner.t_env
+    set_global_rng_state(saved["rng"])
 
 
 def last_checkpoint_note(state: Run) -> str:

@@ -15,7 +15,9 @@ a cluster, whose nodes must see this checkout and the results folder at the same
 reserves ``--cpus-per-run`` CPUs (also its ``torch_threads`` unless overridden) and
 ``--gpus-per-run`` GPUs. A failed run is retried up to ``--max-retries`` times (config errors,
 exit status 2, are not retried) and the failures are listed at the end. Runs whose completed
-record already exists are skipped (see ``tools/sweep_plan.py`` for how a record is matched).
+record already exists are skipped, and so are runs whose RUNNING record has a live heartbeat
+(being run elsewhere); a RUNNING record without a heartbeat for 5 minutes is a dead run and is
+redone (see ``tools/sweep_plan.py`` for how a record is matched).
 Exit status: 0 when every run completed, 1 when some failed, 2 for a bad sweep, 130 on Ctrl-C.
 """
 from __future__ import annotations
@@ -104,8 +106,10 @@ def log_tail(path: Path, lines: int = 3) -> str:
     return " | ".join([line for line in text.strip().splitlines() if not line.startswith("$ ")][-lines:])
 
 
-def plan(args: argparse.Namespace, overrides: list[str]) -> tuple[list[RunSpec], dict[str, dict[str, Any]], dict[str, Path]]:
-    """(specs, expected config per key, completed run dir per key); raises SweepError/ConfigError."""
+def plan(args: argparse.Namespace, overrides: list[str]) -> tuple[list[RunSpec], dict[str, dict[str, Any]],
+                                                                  dict[str, Path], dict[str, Path]]:
+    """(specs, expected config per key, completed run dir per key, live running run dir per
+    key); raises SweepError/ConfigError."""
     specs = [with_execution_defaults(s, args.cpus_per_run) for s in build_grid(args, overrides).expand()]
     configs = {}
     for spec in specs:
@@ -113,7 +117,9 @@ def plan(args: argparse.Namespace, overrides: list[str]) -> tuple[list[RunSpec],
             configs[spec.key] = expected_config(spec)
         except ConfigError as err:
             raise ConfigError(f"{spec.label()}: {err}") from None
-    return specs, configs, find_completed(specs, configs)
+    completed = find_completed(specs, configs)
+    running = {k: v for k, v in find_completed(specs, configs, status="RUNNING").items() if k not in completed}
+    return specs, configs, completed, running
 
 
 def drive(book: RetryBook, configs: dict[str, dict[str, Any]], args: argparse.Namespace) -> None:
@@ -193,15 +199,17 @@ def main(argv: list[str]) -> int:
     """Plan the sweep, skip what completed, run the rest on Ray; returns the exit status."""
     try:
         args, overrides = parse_args(argv)
-        specs, configs, completed = plan(args, overrides)
+        specs, configs, completed, running = plan(args, overrides)
     except (SweepError, ConfigError) as err:
         print(f"sweep error: {err}", file=sys.stderr)
         return 2
-    book = RetryBook(specs, args.max_retries, skipped=completed)
-    print(f"[sweep] {len(specs)} runs, {len(completed)} already completed, {len(book.pending)} to run", flush=True)
+    book = RetryBook(specs, args.max_retries, skipped=[*completed, *running])
+    print(f"[sweep] {len(specs)} runs, {len(completed)} already completed, {len(running)} running elsewhere, "
+          f"{len(book.pending)} to run", flush=True)
     if args.dry_run:
         for spec in specs:
-            state = f"completed {completed[spec.key]}" if spec.key in completed else "to run"
+            state = (f"completed {completed[spec.key]}" if spec.key in completed else
+                     f"running elsewhere {running[spec.key]}" if spec.key in running else "to run")
             print(f"  {spec.key}  {spec.label()}: {state}")
         return 0
     if book.pending:
@@ -218,7 +226,7 @@ def main(argv: list[str]) -> int:
             print(f"[sweep] interrupted: {book.progress(0)}; rerun the same command to continue", file=sys.stderr)
             return 130
     print(f"[sweep] finished: {len(book.done)} done, {len(book.failed)} failed, "
-          f"{len(book.skipped)} skipped as completed; logs in <local_results_path>/sweep_logs/")
+          f"{len(book.skipped)} skipped (completed or running elsewhere); logs in <local_results_path>/sweep_logs/")
     for key in book.failed:
         attempt = book.attempts[key]
         print(f"  failed after {attempt.tries} tries: {attempt.spec.label()} (key {key}): {attempt.error}")

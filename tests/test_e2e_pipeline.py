@@ -41,7 +41,7 @@ def test_train_writes_sacred_tensorboard_checkpoint_then_evaluate(tmp_path, alg=
     (tb_dir,) = (results / "tb_logs").iterdir()
     assert any(f.name.startswith("events.out.tfevents") for f in tb_dir.iterdir())
     (model_dir,) = (results / "models").iterdir()
-    steps = sorted(int(p.name) for p in model_dir.iterdir())
+    steps = sorted(int(p.name) for p in model_dir.iterdir() if p.name.isdigit())
     assert steps[0] >= 200 and steps[-1] >= 400
     assert (model_dir / str(steps[-1]) / "learner.pt").is_file()
 

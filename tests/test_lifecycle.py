@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 import torch
 
+from hardening_support import sigkill_mid_checkpoint
 from main import main
 from utils.checkpoint import find_checkpoint, write_checkpoint_dir
 
@@ -97,32 +98,10 @@ def test_killed_checkpoint_write_leaves_the_previous_one(tmp_path):
     assert not (models / "200").exists()
 
 
-KILLED_WRITER = """
-import sys, time
-sys.path.insert(0, sys.argv[1])
-from pathlib import Path
-from utils.checkpoint import write_checkpoint_dir
-
-def slow(directory):
-    (directory / "learner.pt").write_bytes(b"parti")
-    Path(sys.argv[3]).touch()
-    time.sleep(60)
-
-write_checkpoint_dir(Path(sys.argv[2]), 200, slow, keep=3)
-"""
-
-
 def test_sigkill_during_a_checkpoint_write_leaves_the_previous_one(tmp_path):
     models = tmp_path / "models" / "run"
     write_checkpoint_dir(models, 100, lambda d: (d / "learner.pt").write_bytes(b"complete"), keep=3)
-    started = tmp_path / "writing"
-    proc = subprocess.Popen([sys.executable, "-c", KILLED_WRITER, str(SRC), str(models), str(started)])
-    deadline = time.time() + 60
-    while not started.exists() and time.time() < deadline:
-        time.sleep(0.01)
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
-    assert started.exists(), "the writer never started"
+    sigkill_mid_checkpoint(models, 200, tmp_path)
     assert (models / ".200.tmp").is_dir() and not (models / "200").exists()
     assert find_checkpoint(models) == models / "100"
     assert (models / "100" / "learner.pt").read_bytes() == b"complete"
@@ -159,7 +138,7 @@ def test_checkpoint_bad_inputs(tmp_path, capsys):
     for key in ("resume", "checkpoint_path"):
         assert main([*base, "t_max=800", f"{key}={models}"]) == 2
         err = capsys.readouterr().err
-        assert "cannot read checkpoint" in err and str(learner_file) in err
+        assert f"checkpoint file {learner_file} is corrupt" in err
     assert sorted((results / "sacred").glob("*/*/*")) == runs_before
 
 
@@ -189,7 +168,8 @@ def test_unknown_env_map_or_alg_exits_before_anything_runs(tmp_path, capsys):
     results = tmp_path / "results"
     base = ["with", f"local_results_path={results}"]
     assert main(["--config=qmix", "--env-config=smax_3m", *base, "env=smaxx"]) == 2
-    assert "config key 'env': unknown value 'smaxx' (valid: mpe_spread, mpe_tag, smax)" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "config key 'env': unknown value 'smaxx' (valid: " in err and "mpe_spread" in err and "smax)" in err
     assert main(["--config=qmix", "--env-config=smax_3m", *base, "env_args.map_name=3mm"]) == 2
     err = capsys.readouterr().err
     assert "3mm" in err and "27m_vs_30m" in err

@@ -10,7 +10,9 @@ figure 6c ablation), plus the ``--keys`` asked for. ``summary.csv`` (also printe
 env, map, variant), the median and 25/75 percentiles over seeds of the final test return and win
 rate (and of any ``--metrics``), a run's final value being the mean of its last ``--last`` test
 phases (default 1). Only COMPLETED training runs count (no ``evaluate=True`` records); where one seed of a
-variant completed more than once, the newest record is kept.
+variant completed more than once, the newest record is kept. The records that do not count are
+listed by status on stderr, a RUNNING record whose heartbeat stopped more than ``--dead-after``
+minutes ago (killed: SIGKILL, the OOM killer, a lost node) as DEAD, apart from the live ones.
 """
 from __future__ import annotations
 
@@ -23,6 +25,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+# Run as a script, this file's folder heads sys.path; the project's modules live one level up.
+SRC_DIR = Path(__file__).resolve().parents[1]
+if str(SRC_DIR) not in sys.path:
+    sys.path.insert(0, str(SRC_DIR))
+
+from utils.run_records import STALE_AFTER_S, record_status, utc_now  # noqa: E402
 
 TIDY_COLUMNS = ["alg", "env", "map", "seed", "t_env", "metric", "value", "run"]
 # Keys that never make a variant: identity columns, and keys that say where/how a run executed.
@@ -53,22 +62,42 @@ class Record:
         return self.config["name"], self.config["env"], str(self.config.get("env_args", {}).get("map_name", ""))
 
 
-def read_records(results: Path) -> list[Record]:
-    """Every COMPLETED, non-evaluation sacred run under ``results/sacred/*/*/<id>/``."""
+def read_records(results: Path, stale_after_s: float = STALE_AFTER_S) -> tuple[list[Record], dict[str, list[str]]]:
+    """Every COMPLETED, non-evaluation sacred run under ``results/sacred/*/*/<id>/``, and the
+    run dirs of the other records by status (``utils.run_records.record_status``: DEAD for a
+    RUNNING record without a heartbeat for ``stale_after_s``; UNREADABLE for a broken one)."""
     records = []
+    others: dict[str, list[str]] = {}
+    now = utc_now()
     for run_json in sorted(Path(results).glob("sacred/*/*/*/run.json")):
         run_dir = run_json.parent
+        rel = run_dir.relative_to(Path(results) / "sacred").as_posix()
         try:
             run = json.loads(run_json.read_text())
             config = json.loads((run_dir / "config.json").read_text())
-            metrics = json.loads((run_dir / "metrics.json").read_text())
-        except (OSError, json.JSONDecodeError):
-            continue  # a run still being written, or a broken record
-        if run.get("status") != "COMPLETED" or config.get("evaluate"):
+            status = record_status(run, now, stale_after_s)
+            metrics = json.loads((run_dir / "metrics.json").read_text()) if status == "COMPLETED" else {}
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError):
+            others.setdefault("UNREADABLE", []).append(rel)  # a record being written, or a broken one
             continue
-        rel = run_dir.relative_to(Path(results) / "sacred").as_posix()
+        if config.get("evaluate"):
+            continue
+        if status != "COMPLETED":
+            others.setdefault(status, []).append(rel)
+            continue
         records.append(Record(rel, config, metrics, run.get("start_time", "")))
-    return records
+    return records, others
+
+
+def describe_others(others: dict[str, list[str]], stale_after_s: float) -> str:
+    """One line per status of the records that do not count, DEAD ones named run by run."""
+    notes = {"RUNNING": "live", "DEAD": f"RUNNING, but no heartbeat for over {stale_after_s / 60:g} min: killed"}
+    lines = []
+    for status, runs in sorted(others.items()):
+        named = f": {', '.join(runs)}" if status == "DEAD" else ""
+        note = f" ({notes[status]})" if status in notes else ""
+        lines.append(f"not counted: {len(runs)} {status}{note}{named}")
+    return "\n".join(lines)
 
 
 def variant_keys(records: list[Record], extra: list[str] = ()) -> list[str]:
@@ -179,13 +208,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--metrics", default="", help="more summary metrics, comma-separated, as metric or short=metric "
                         "(e.g. test_option_duration_mean)")
     parser.add_argument("--last", type=int, default=1, help="a run's final value: the mean of its last N logged values")
+    parser.add_argument("--dead-after", type=float, default=STALE_AFTER_S / 60,
+                        help="minutes without a heartbeat after which a RUNNING record counts as DEAD")
     args = parser.parse_args(argv)
     if args.last < 1:
         print(f"--last must be >= 1, got {args.last}", file=sys.stderr)
         return 2
     metrics = parse_metrics(args.metrics)
     out = args.out or args.results / "collected"
-    records = read_records(args.results)
+    records, others = read_records(args.results, args.dead_after * 60)
+    if others:
+        print(describe_others(others, args.dead_after * 60), file=sys.stderr)
     if not records:
         print(f"no completed runs under {args.results / 'sacred'}", file=sys.stderr)
         return 1

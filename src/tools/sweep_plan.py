@@ -8,7 +8,10 @@ four (overrides sorted, values parsed as YAML so ``lr=0.001`` on the command lin
 A spec counts as completed when some ``<results>/sacred/*/*/*/run.json`` has status COMPLETED
 and the ``config.json`` beside it agrees with the config the spec builds today
 (``utils.config.build_config``) on every key both have, except EXECUTION_KEYS. Keys only one side
-has are skipped, so adding a key to config/default.yaml does not invalidate finished runs.
+has are skipped, so adding a key to config/default.yaml does not invalidate finished runs. A spec
+whose matching record is RUNNING with a live heartbeat is being run elsewhere (another sweep, a
+manual run) and is not started again; a RUNNING record without a heartbeat for
+``utils.run_records.STALE_AFTER_S`` is DEAD (killed) and does not hold its spec back.
 """
 from __future__ import annotations
 
@@ -23,6 +26,7 @@ from typing import Any, Iterable
 import yaml
 
 from utils.config import CONFIG_DIR, build_config
+from utils.run_records import record_status, utc_now
 
 # Keys that choose where and how a run executes, not what it computes: they are passed to the
 # run but ignored by the run key and by the completed-run match.
@@ -162,30 +166,33 @@ def configs_agree(expected: dict[str, Any], recorded: dict[str, Any]) -> bool:
     return all(expected[k] == recorded[k] for k in shared)
 
 
-def completed_records(results: Path) -> list[tuple[Path, dict[str, Any]]]:
-    """(run dir, recorded config) of every COMPLETED sacred run under ``results/sacred``."""
+def records_with_status(results: Path, status: str) -> list[tuple[Path, dict[str, Any]]]:
+    """(run dir, recorded config) of every sacred run under ``results/sacred`` whose
+    ``record_status`` is ``status`` (COMPLETED, RUNNING for a live run, DEAD, ...)."""
     records = []
+    now = utc_now()
     for run_json in sorted(Path(results).glob("sacred/*/*/*/run.json")):
         try:
-            if json.loads(run_json.read_text()).get("status") != "COMPLETED":
+            if record_status(json.loads(run_json.read_text()), now) != status:
                 continue
             config = json.loads((run_json.parent / "config.json").read_text())
-        except (OSError, json.JSONDecodeError):
-            continue  # a record being written, or a broken one: not a completed run
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError):
+            continue  # a record being written, or a broken one: it matches no status
         records.append((run_json.parent, config))
     return records
 
 
-def find_completed(specs: Iterable[RunSpec], configs: dict[str, dict[str, Any]]) -> dict[str, Path]:
-    """``{spec.key: run dir}`` for the specs with a completed record; ``configs`` maps each
-    spec key to its expected config (whose ``local_results_path`` says where to look)."""
+def find_completed(specs: Iterable[RunSpec], configs: dict[str, dict[str, Any]], status: str = "COMPLETED") -> dict[str, Path]:
+    """``{spec.key: run dir}`` for the specs with a record of ``status`` (RUNNING: live runs
+    elsewhere); ``configs`` maps each spec key to its expected config (whose
+    ``local_results_path`` says where to look)."""
     by_results: dict[str, list[tuple[Path, dict[str, Any]]]] = {}
     done = {}
     for spec in specs:
         expected = configs[spec.key]
         root = expected["local_results_path"]
         if root not in by_results:
-            by_results[root] = completed_records(Path(root))
+            by_results[root] = records_with_status(Path(root), status)
         for run_dir, recorded in by_results[root]:
             if configs_agree(expected, recorded):
                 done[spec.key] = run_dir
@@ -267,7 +274,7 @@ class RetryBook:
         eta_text = "?" if eta is None else _duration(eta)
         total = len(self.attempts)
         return (f"{len(self.done)}/{total} done, {len(self.running)} running, {len(self.failed)} failed, "
-                f"{len(self.pending)} pending ({len(self.skipped)} skipped as completed) | ETA {eta_text}")
+                f"{len(self.pending)} pending ({len(self.skipped)} skipped: completed or running elsewhere) | ETA {eta_text}")
 
 
 def _duration(seconds: float) -> str:

@@ -1,13 +1,16 @@
 """Config loading, merging, `with` overrides and validation against config/default.yaml.
 
 config/default.yaml is the schema: its keys are the valid keys and the type of each default is
-the type a value must have. Errors are raised as ConfigError with a message that names the key
-(and the closest valid key) or the file (and the files that exist).
+the type a value must have; RANGES below gives the allowed values of the numeric keys. Errors
+are raised as ConfigError with a message that names the key (and the closest valid key, or the
+value and its allowed range) or the file (and the files that exist).
 """
 from __future__ import annotations
 
 import copy
 import difflib
+import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -135,8 +138,97 @@ def validate(config: dict[str, Any], schema: dict[str, Any]) -> dict[str, Any]:
     return checked
 
 
+@dataclass(frozen=True)
+class Range:
+    """Allowed values of a numeric key: ``low <= value <= high`` (``<`` where open); None: unbounded."""
+
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    high_open: bool = False
+    finite: bool = True
+
+    def contains(self, value: float) -> bool:
+        """Written so that NaN is outside every range."""
+        if self.finite and not math.isfinite(value):
+            return False
+        above = self.low is None or (value > self.low if self.low_open else value >= self.low)
+        below = self.high is None or (value < self.high if self.high_open else value <= self.high)
+        return bool(above and below)
+
+    def __str__(self) -> str:
+        low = "-inf" if self.low is None else _bound(self.low)
+        high = "inf" if self.high is None else _bound(self.high)
+        opening = "(" if self.low_open or self.low is None else "["
+        closing = ")" if self.high_open or self.high is None else "]"
+        unbounded = self.low is None or self.high is None
+        return f"{opening}{low}, {high}{closing}" + (" and finite" if self.finite and unbounded else "")
+
+
+def _bound(value: float) -> str:
+    return str(int(value)) if float(value).is_integer() else f"{value:g}"
+
+
+POSITIVE = Range(0, None, low_open=True)
+AT_LEAST_1 = Range(1)
+NON_NEGATIVE = Range(0)
+PROBABILITY = Range(0, 1)
+# The allowed values of the numeric keys of config/default.yaml (and of the env_args keys the
+# envs share), checked on the merged config before anything is written. A key added to
+# default.yaml without an entry here is type-checked only.
+RANGES: dict[str, Range] = {
+    "seed": Range(0, 2**32 - 1),  # np.random.seed takes [0, 2**32)
+    **dict.fromkeys(("t_max", "torch_threads", "batch_size_run", "train_every", "updates_per_train", "test_interval",
+                     "test_nepisode", "buffer_size",
+                     "batch_size", "rnn_hidden_dim", "mixing_embed_dim", "hypernet_embed", "target_update_interval",
+                     "save_model_interval", "n_options", "n_subtasks", "subtask_dim", "chunk_length",
+                     "env_args.max_steps", "env_args.max_cycles", "env_args.n_agents"), AT_LEAST_1),
+    **dict.fromkeys(("lr", "optim_eps", "agent_init_scale", "mixer_init_scale", "grad_norm_clip", "kappa"),
+                    POSITIVE),
+    "q_divergence_bound": Range(0, None, low_open=True, finite=False),  # inf: never warn
+    **dict.fromkeys(("epsilon_start", "epsilon_finish", "gamma"), PROBABILITY),
+    # log intervals of 0 log at every opportunity (every update, every rollout)
+    **dict.fromkeys(("log_interval", "runner_log_interval", "learner_log_interval"), NON_NEGATIVE),
+    **dict.fromkeys(("weight_decay", "epsilon_anneal_time", "load_step", "beta_omega", "beta_lambda",
+                     "option_trace_episodes", "lambda_phi", "lambda_h", "keep_checkpoints"), NON_NEGATIVE),
+    "optim_alpha": Range(0, 1, high_open=True),
+    # negative: "same as the action epsilon" (default.yaml); else a probability
+    **dict.fromkeys(("option_epsilon_start", "option_epsilon_finish"), Range(None, 1)),
+}
+# Keys that become a single folder name under results/.
+NAME_KEYS = ("name",)
+
+
+def check_ranges(config: dict[str, Any], ranges: dict[str, Range] = RANGES) -> None:
+    """Raise ConfigError naming the first key whose value is outside its range (or that names
+    a folder with a path separator), and a ``batch_size`` the buffer can never provide."""
+    for key, allowed in ranges.items():
+        parent, _, leaf = key.rpartition(".")
+        node = config.get(parent, {}) if parent else config
+        if not isinstance(node, dict) or leaf not in node:
+            continue
+        value = node[leaf]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not allowed.contains(value):
+            raise ConfigError(f"config key '{key}' = {value!r} is out of range: allowed {allowed}")
+    if "batch_size" in config and "buffer_size" in config and config["batch_size"] > config["buffer_size"]:
+        raise ConfigError(f"config key 'batch_size' = {config['batch_size']} exceeds buffer_size "
+                          f"{config['buffer_size']}: no batch could ever be sampled")
+    for key in NAME_KEYS:
+        if key in config:
+            check_name(f"config key '{key}'", config[key])
+
+
+def check_name(what: str, name: str) -> None:
+    """``name`` must be one plain folder / file name: no separators, not ``.`` or ``..``."""
+    if name in (".", "..") or "/" in name or "\\" in name or "\0" in name:
+        raise ConfigError(f"{what} = {name!r} must be a plain name, without '/' or '..'")
+
+
 def build_config(alg: str, env: str, overrides: list[str], config_dir: Path = CONFIG_DIR) -> dict[str, Any]:
-    """Merge default.yaml, envs/ENV.yaml, algs/ALG.yaml and the `with` overrides; validate."""
+    """Merge default.yaml, envs/ENV.yaml, algs/ALG.yaml and the `with` overrides; validate
+    types (against the defaults) and ranges (RANGES)."""
+    check_name("--config", alg)
+    check_name("--env-config", env)
     schema = load_yaml(config_dir / "default.yaml")
     env_config = load_yaml(config_dir / "envs" / f"{env}.yaml")
     alg_config = load_yaml(config_dir / "algs" / f"{alg}.yaml")
@@ -151,6 +243,7 @@ def build_config(alg: str, env: str, overrides: list[str], config_dir: Path = CO
     config = validate(config, schema)
     if not config["name"]:
         config["name"] = alg
+    check_ranges(config)
     return config
 
 

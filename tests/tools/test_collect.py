@@ -1,16 +1,18 @@
 """collect.py on a fixture results tree with known numbers."""
 import csv
 import json
+from datetime import timedelta
 
 import pytest
 
 from tools.collect import main
+from utils.run_records import utc_now
 
 SMAX_ARGS = {"map_name": "3m", "reward_scale": 10.0}
 
 
 def write_run(results, run_id, name, env, seed, returns, won=None, status="COMPLETED", env_args=None,
-              start="2026-01-01T00:00:00", **config):
+              start="2026-01-01T00:00:00", heartbeat=None, **config):
     """One sacred record: test_return_mean (and test_won_mean) logged at 100, 200, ..."""
     env_args = env_args if env_args is not None else {}
     label = f"{env}_{env_args['map_name']}" if "map_name" in env_args else env
@@ -24,7 +26,7 @@ def write_run(results, run_id, name, env, seed, returns, won=None, status="COMPL
             "local_results_path": str(results), **config}
     (run_dir / "config.json").write_text(json.dumps(full))
     (run_dir / "metrics.json").write_text(json.dumps(metrics))
-    (run_dir / "run.json").write_text(json.dumps({"status": status, "start_time": start}))
+    (run_dir / "run.json").write_text(json.dumps({"status": status, "start_time": start, "heartbeat": heartbeat}))
     (run_dir / "info.json").write_text("{}")
 
 
@@ -105,3 +107,15 @@ def test_last_phases_and_extra_metrics(results, tmp_path):
     row = read(out / "summary.csv")[0]
     assert "option_duration_median" in row and row["option_duration_median"] == ""
     assert main(["--results", str(results), "--last", "0"]) == 2
+
+
+def test_dead_running_records_are_told_from_live_ones(results, capsys):
+    beat = lambda age_s: (utc_now() - timedelta(seconds=age_s)).isoformat()  # noqa: E731
+    write_run(results, 8, "qmix", "smax", 2, [0.0], status="RUNNING", env_args=SMAX_ARGS, heartbeat=beat(15))
+    write_run(results, 9, "qmix", "smax", 3, [0.0], status="RUNNING", env_args=SMAX_ARGS, heartbeat=beat(7200))
+    assert main(["--results", str(results)]) == 0
+    err = capsys.readouterr().err
+    assert "not counted: 1 DEAD (RUNNING, but no heartbeat for over 5 min: killed): smax_3m/qmix/9" in err
+    assert "not counted: 1 RUNNING (live)" in err and "not counted: 1 FAILED" in err
+    assert main(["--results", str(results), "--dead-after", "180"]) == 0
+    assert "not counted: 2 RUNNING (live)" in capsys.readouterr().err

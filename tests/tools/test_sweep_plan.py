@@ -1,19 +1,25 @@
 """The sweep planner without Ray: grid expansion, run keys, completed-run detection, retries."""
 import json
+from datetime import timedelta
 
 import pytest
 
 from tools.sweep_plan import (Grid, RetryBook, RunSpec, SweepError, configs_agree, expected_config, find_completed,
                               load_grid_file, parse_override_items, parse_seeds)
+from utils.run_records import utc_now
 
 
-def write_record(results, spec, status="COMPLETED", run_id=1, **changes):
-    """A sacred record of ``spec`` as main.py would write it (config.json = the built config)."""
+def write_record(results, spec, status="COMPLETED", run_id=1, heartbeat_age_s=None, **changes):
+    """A sacred record of ``spec`` as main.py would write it (config.json = the built config),
+    with a heartbeat ``heartbeat_age_s`` seconds old where given."""
     config = {**expected_config(spec), **changes}
     run_dir = results / "sacred" / spec.env / config["name"] / str(run_id)
     run_dir.mkdir(parents=True)
     (run_dir / "config.json").write_text(json.dumps(config))
-    (run_dir / "run.json").write_text(json.dumps({"status": status}))
+    run = {"status": status, "start_time": "2026-01-01T00:00:00"}
+    if heartbeat_age_s is not None:
+        run["heartbeat"] = (utc_now() - timedelta(seconds=heartbeat_age_s)).isoformat()
+    (run_dir / "run.json").write_text(json.dumps(run))
     return run_dir
 
 
@@ -103,7 +109,7 @@ def test_retry_bookkeeping_and_eta():
     assert book.fail(a.key, "exit status 1 again") is False  # 1 + max_retries tries used
     assert book.finished and book.done == [b.key] and book.failed == [c.key, a.key]
     assert book.attempts[a.key].error == "exit status 1 again"
-    assert book.progress(2) == "1/3 done, 0 running, 2 failed, 0 pending (1 skipped as completed) | ETA 0m00s"
+    assert book.progress(2) == "1/3 done, 0 running, 2 failed, 0 pending (1 skipped: completed or running elsewhere) | ETA 0m00s"
 
 
 def test_sweep_dry_run_plans_without_ray(tmp_path, capsys):
@@ -117,9 +123,28 @@ def test_sweep_dry_run_plans_without_ray(tmp_path, capsys):
     done = write_record(results, spec)
     assert main(argv) == 0
     out = capsys.readouterr().out
-    assert "8 runs, 1 already completed, 7 to run" in out
+    assert "8 runs, 1 already completed, 0 running elsewhere, 7 to run" in out
     assert f"{spec.key}  qmix on mpe_spread seed 1 lr=0.01: completed {done}" in out
     assert main(["--config=qmix", "--env-config=mpe_spread", "with", "lerning_rate=1"]) == 2
     assert "qmix on mpe_spread seed 0: unknown config key 'lerning_rate'" in capsys.readouterr().err
     assert slots({"CPU": 16.0, "GPU": 1.0}, cpus=2, gpus=0.25) == 4
     assert slots({"CPU": 16.0}, cpus=3, gpus=0) == 5
+
+
+def test_live_running_records_hold_their_spec_dead_ones_do_not(tmp_path, capsys):
+    from sweep import main
+
+    results = tmp_path / "results"
+    argv = ["--config=qmix", "--env-config=mpe_spread", "--seeds=0-2", "--dry-run", "with", "t_max=500",
+            f"local_results_path={results}"]
+    specs = Grid(["qmix"], ["mpe_spread"], [0, 1, 2], {"local_results_path": str(results), "t_max": 500,
+                                                       "torch_threads": 1}).expand()
+    live = write_record(results, specs[0], status="RUNNING", run_id=1, heartbeat_age_s=20)
+    write_record(results, specs[1], status="RUNNING", run_id=2, heartbeat_age_s=3600)  # SIGKILLed an hour ago
+    configs = {s.key: expected_config(s) for s in specs}
+    assert find_completed(specs, configs, status="RUNNING") == {specs[0].key: live}
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "3 runs, 0 already completed, 1 running elsewhere, 2 to run" in out
+    assert f"{specs[0].key}  qmix on mpe_spread seed 0: running elsewhere {live}" in out
+    assert f"{specs[1].key}  qmix on mpe_spread seed 1: to run" in out

@@ -23,7 +23,7 @@ def test_sweep_runs_records_and_skips_completed(tmp_path, local_ray, capsys):
             "use_tensorboard=False", "save_model=False", f"local_results_path={results}"]
     assert main(argv) == 0
     out = capsys.readouterr().out
-    assert "2 runs, 0 already completed, 2 to run" in out and "2/2 done, 0 running, 0 failed" in out
+    assert "2 runs, 0 already completed, 0 running elsewhere, 2 to run" in out and "2/2 done, 0 running, 0 failed" in out
 
     run_dirs = sacred_runs(results)
     records = [json.loads((d / "config.json").read_text()) for d in run_dirs]
@@ -33,5 +33,5 @@ def test_sweep_runs_records_and_skips_completed(tmp_path, local_ray, capsys):
     assert len(list((results / "sweep_logs").glob("*.log"))) == 2
 
     assert main(argv) == 0
-    assert "2 runs, 2 already completed, 0 to run" in capsys.readouterr().out
+    assert "2 runs, 2 already completed, 0 running elsewhere, 0 to run" in capsys.readouterr().out
     assert sacred_runs(results) == run_dirs

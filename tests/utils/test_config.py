@@ -1,6 +1,6 @@
 import pytest
 
-from utils.config import ConfigError, build_config, parse_overrides, validate
+from utils.config import CONFIG_DIR, ConfigError, build_config, parse_overrides, validate
 
 
 def test_merge_order_default_env_alg_overrides(tmp_path):
@@ -69,3 +69,48 @@ def test_validate_int_for_float_and_null_rejected():
     assert validate({"lr": 1}, {"lr": 0.5}) == {"lr": 1.0}
     with pytest.raises(ConfigError, match="must not be null"):
         validate({"lr": None}, {"lr": 0.5})
+
+
+BAD_VALUES = [("train_every=0", "train_every", "[1, inf)"), ("t_max=0", "t_max", "[1, inf)"),
+              ("t_max=-5", "t_max", "[1, inf)"), ("gamma=2", "gamma", "[0, 1]"),
+              ("grad_norm_clip=-1", "grad_norm_clip", "(0, inf)"), ("batch_size=0", "batch_size", "[1, inf)"),
+              ("batch_size_run=0", "batch_size_run", "[1, inf)"), ("test_nepisode=0", "test_nepisode", "[1, inf)"),
+              ("target_update_interval=0", "target_update_interval", "[1, inf)"),
+              ("n_options=0", "n_options", "[1, inf)"), ("rnn_hidden_dim=0", "rnn_hidden_dim", "[1, inf)"),
+              ("torch_threads=0", "torch_threads", "[1, inf)"), ("lr=-1", "lr", "(0, inf)"),
+              ("lr=.inf", "lr", "(0, inf) and finite"), ("lr=.nan", "lr", "(0, inf)"),
+              ("env_args.max_cycles=-5", "env_args.max_cycles", "[1, inf)"), ("seed=-1", "seed", "[0, 4294967295]"),
+              ("epsilon_finish=1.5", "epsilon_finish", "[0, 1]")]
+
+
+@pytest.mark.parametrize("override,key,allowed", BAD_VALUES)
+def test_out_of_range_values_name_key_value_and_range(override, key, allowed):
+    value = override.split("=", 1)[1]
+    with pytest.raises(ConfigError) as err:
+        build_config("qmix", "mpe_spread", [override])
+    message = str(err.value)
+    assert f"config key '{key}' = " in message and f"is out of range: allowed {allowed}" in message
+    assert value.strip(".").lower() in message.lower()
+
+
+def test_smax_max_steps_and_option_epsilon_ranges():
+    with pytest.raises(ConfigError, match=r"'env_args.max_steps' = -5 is out of range: allowed \[1, inf\)"):
+        build_config("diomix", "smax_3m", ["env_args.max_steps=-5"])
+    assert build_config("diomix", "smax_3m", ["option_epsilon_start=-1"])["option_epsilon_start"] == -1.0
+    with pytest.raises(ConfigError, match=r"'option_epsilon_start' = 2.0 is out of range: allowed \(-inf, 1\]"):
+        build_config("diomix", "smax_3m", ["option_epsilon_start=2"])
+    with pytest.raises(ConfigError, match="'batch_size' = 64 exceeds buffer_size 32"):
+        build_config("qmix", "mpe_spread", ["batch_size=64", "buffer_size=32"])
+
+
+@pytest.mark.parametrize("args", [("qmix", "mpe_spread", ["name=exp/a"]), ("qmix", "mpe_spread", ["name=.."]),
+                                  ("../default", "mpe_spread", []), ("qmix", "../envs/smax_3m", [])])
+def test_names_that_would_split_a_run_across_folders_are_refused(args):
+    with pytest.raises(ConfigError, match="must be a plain name, without '/' or '..'"):
+        build_config(*args)
+
+
+def test_every_shipped_config_is_in_range():
+    for alg in sorted(p.stem for p in (CONFIG_DIR / "algs").glob("*.yaml")):
+        for env in sorted(p.stem for p in (CONFIG_DIR / "envs").glob("*.yaml")):
+            build_config(alg, env, [])
