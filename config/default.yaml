@@ -20,6 +20,7 @@ runner: episode
 batch_size_run: 8              # envs stepped in lock-step by the runner
 train_every: 1024              # env transitions between training phases
 updates_per_train: 1           # gradient updates per training phase
+overlap_acting: false          # true: collect rollout k+1 with a frozen copy of the agent while the updates due for rollout k run (docs/performance.md)
 test_interval: 100000          # env transitions between test phases
 test_nepisode: 32              # greedy episodes per test phase
 log_interval: 10000            # env transitions between console summaries

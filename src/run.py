@@ -1,6 +1,7 @@
 """Build one training run from the config and drive it: collect, train, test, log, save, resume."""
 from __future__ import annotations
 
+import copy
 import json
 import os
 import time
@@ -10,6 +11,7 @@ from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
 
+import numpy as np
 import torch
 
 from components import build_replay_buffer
@@ -21,6 +23,7 @@ from learners import REGISTRY as learner_registry
 from learners.utils import NonFiniteLossError
 from runners import REGISTRY as runner_registry
 from utils.checkpoint import CheckpointError, find_checkpoint, load_state_dicts, save_state_dicts, write_checkpoint_dir
+from utils.background import BackgroundCall
 from utils.logging import Logger, get_console_logger
 from utils.option_analytics import action_names, batch_option_stats, write_action_names, write_trace
 from utils.preemption import Preempted, StopRequest
@@ -95,11 +98,30 @@ def build_run(config: dict[str, Any], logger: Logger, token: str) -> Run:
     scheme, groups, preprocess = build_scheme(env_info, mac_cls.extra_scheme, args.buffer_obs_dtype)
     mac = mac_cls(scheme, groups, args)
     buffer = build_replay_buffer(args, scheme, groups, preprocess, env_info["episode_limit"])
-    runner.setup(buffer.scheme, groups, preprocess, mac, device)
+    runner.setup(buffer.scheme, groups, preprocess, acting_controller(mac, args), device)
     learner = learner_registry[args.learner](mac, buffer.scheme, logger, args)
     learner.to(device)
     loop = LoopState(-args.test_interval - 1, -args.log_interval - 1, 0, 0)
     return Run(args, token, runner, buffer, learner, logger, loop, device)
+
+
+def acting_controller(mac, args: SimpleNamespace):
+    """The controller the runner acts with: the learner's own, or with ``overlap_acting`` a copy
+    whose weights ``sync_acting`` refreshes and whose torch draws come from a generator of its own
+    (seeded from ``seed``), so that the rollouts and the updates running beside them in another
+    thread never draw from the same RNG."""
+    if not args.overlap_acting:
+        return mac
+    acting = copy.deepcopy(mac)
+    acting.torch_rng = torch.Generator().manual_seed(int(np.random.SeedSequence([args.seed, 1]).generate_state(1)[0]))
+    return acting
+
+
+def sync_acting(state: "Run") -> None:
+    """Give the acting controller the learner's current weights (a no-op without overlap)."""
+    acting, trained = state.runner.mac, state.learner.mac
+    if acting is not trained:
+        acting.agent.load_state_dict(trained.agent.state_dict())
 
 
 def load_networks(state: Run, checkpoint_path: str, load_step: int) -> Path:
@@ -182,43 +204,29 @@ def train(state: Run) -> dict[str, float]:
 
 
 def train_loop(state: Run, stop: StopRequest) -> dict[str, float]:
-    args, runner, buffer, learner, logger, loop = (state.args, state.runner, state.buffer, state.learner,
-                                                   state.logger, state.loop)
+    args, runner, logger, loop = state.args, state.runner, state.logger, state.loop
     console = logger.console
     start = time.time()
     t_start = runner.t_env
-    collect_s = train_s = 0.0
-    console.info(f"training from t_env {runner.t_env} to {args.t_max}")
+    timers = {"collect": 0.0, "train": 0.0}
+    iteration = overlapped_iteration if args.overlap_acting else sequential_iteration
+    console.info(f"training from t_env {runner.t_env} to {args.t_max}" + (" (acting overlapped with learning)"
+                                                                          if args.overlap_acting else ""))
     while runner.t_env < args.t_max:
-        tick = time.time()
-        t_before = runner.t_env
-        buffer.insert_episode_batch(runner.run(test_mode=False))
-        loop.steps_to_train += runner.t_env - t_before
-        tock = time.time()
-        collect_s += tock - tick
-        while loop.steps_to_train >= args.train_every:
-            loop.steps_to_train -= args.train_every
-            if not buffer.can_sample(args.batch_size):
-                continue
-            for _ in range(args.updates_per_train):
-                sample = buffer.sample(args.batch_size).to(state.device)
-                try:
-                    learner.train(sample, runner.t_env, runner.episode)
-                except NonFiniteLossError as err:
-                    raise NonFiniteLossError(err.term, err.t_env, last_checkpoint_note(state)) from None
+        iteration(state, timers)
         check_finite_parameters(state)
-        train_s += time.time() - tock
 
         if runner.t_env - loop.last_test >= args.test_interval:
             loop.last_test = runner.t_env
+            sync_acting(state)
             run_test(runner, logger, state.token)
         if runner.t_env - loop.last_log >= args.log_interval:
             loop.last_log = runner.t_env
             elapsed = time.time() - start
             sps = (runner.t_env - t_start) / max(elapsed, 1e-9)
             logger.log_timing("env_steps_per_s", sps, runner.t_env)
-            logger.log_timing("collect_seconds", collect_s, runner.t_env)
-            logger.log_timing("train_seconds", train_s, runner.t_env)
+            logger.log_timing("collect_seconds", timers["collect"], runner.t_env)
+            logger.log_timing("train_seconds", timers["train"], runner.t_env)
             logger.log_stat("episode", runner.episode, runner.t_env)
             logger.print_recent_stats(
                 f"t_env {runner.t_env} / {args.t_max} | {sps:.0f} env steps/s | "
@@ -230,11 +238,62 @@ def train_loop(state: Run, stop: StopRequest) -> dict[str, float]:
         if stop.signum is not None:
             raise Preempted(stop.signum, runner.t_env, str(save_final_checkpoint(state) or ""))
     save_final_checkpoint(state)
+    sync_acting(state)
     last_test_stats = run_test(runner, logger, state.token)
     elapsed = time.time() - start
     logger.print_recent_stats(f"finished: t_env {runner.t_env} in {format_seconds(elapsed)}")
     return {**last_test_stats, "env_steps_per_s": (runner.t_env - t_start) / max(elapsed, 1e-9),
-            "collect_seconds": collect_s, "train_seconds": train_s}
+            "collect_seconds": timers["collect"], "train_seconds": timers["train"]}
+
+
+def collect(state: Run) -> None:
+    """One rollout of the training envs into the replay buffer; its env steps become due for training."""
+    t_before = state.runner.t_env
+    state.buffer.insert_episode_batch(state.runner.run(test_mode=False))
+    state.loop.steps_to_train += state.runner.t_env - t_before
+
+
+def train_updates(state: Run, t_env: int, episode: int) -> None:
+    """The updates due: ``updates_per_train`` for every ``train_every`` env steps collected and
+    not yet trained on (none while the buffer cannot fill a batch), logged at ``t_env``."""
+    args, buffer, loop = state.args, state.buffer, state.loop
+    while loop.steps_to_train >= args.train_every:
+        loop.steps_to_train -= args.train_every
+        if not buffer.can_sample(args.batch_size):
+            continue
+        for _ in range(args.updates_per_train):
+            sample = buffer.sample(args.batch_size).to(state.device)
+            try:
+                state.learner.train(sample, t_env, episode)
+            except NonFiniteLossError as err:
+                raise NonFiniteLossError(err.term, err.t_env, last_checkpoint_note(state)) from None
+
+
+def sequential_iteration(state: Run, timers: dict[str, float]) -> None:
+    """Collect a rollout, then make the updates due for it (the paper's cadence)."""
+    tick = time.time()
+    collect(state)
+    tock = time.time()
+    train_updates(state, state.runner.t_env, state.runner.episode)
+    timers["collect"] += tock - tick
+    timers["train"] += time.time() - tock
+
+
+def overlapped_iteration(state: Run, timers: dict[str, float]) -> None:
+    """Make the updates due for the previous rollouts in a second thread while the runner collects
+    the next rollout with the weights of the iteration start (so each rollout lags the learner by
+    one rollout's updates). The hand-over points are fixed (start: weights to the acting copy;
+    join: the rollout into the buffer), and the two sides share no RNG, buffer or weights in
+    between, so a seed gives one result. torch and the numba env kernels release the GIL."""
+    runner = state.runner
+    sync_acting(state)
+    worker = BackgroundCall(train_updates, state, runner.t_env, runner.episode)
+    tick, t_before = time.time(), runner.t_env
+    batch = runner.run(test_mode=False)
+    timers["collect"] += time.time() - tick
+    timers["train"] += worker.join()
+    state.buffer.insert_episode_batch(batch)
+    state.loop.steps_to_train += runner.t_env - t_before
 
 
 def run_test(runner, logger: Logger, token: str = "") -> dict[str, float]:
@@ -293,6 +352,7 @@ def save_run_checkpoint(state: Run) -> Path:
             "buffer": state.buffer.state_dict() if state.args.save_buffer else None,
             "loop": asdict(state.loop),
             "rng": global_rng_state(),
+            "acting_rng": None if state.runner.mac.torch_rng is None else state.runner.mac.torch_rng.get_state(),
         }, directory / "state.pt")
         config = {k: v for k, v in vars(state.args).items() if k not in ENV_SIZES}
         (directory / "config.json").write_text(json.dumps(config, indent=2, sort_keys=True))
@@ -313,6 +373,8 @@ def load_run_checkpoint(state: Run, path: Path) -> None:
     state.loop = LoopState(**saved["loop"])
     state.saved_at = state.runner.t_env
     set_global_rng_state(saved["rng"])
+    if state.runner.mac.torch_rng is not None:
+        state.runner.mac.torch_rng.set_state(saved["acting_rng"])
 
 
 def last_checkpoint_note(state: Run) -> str:

@@ -48,6 +48,9 @@ class BasicMAC:
             args.epsilon_start, args.epsilon_finish, args.epsilon_anneal_time
         )
         self.hidden_states: torch.Tensor | None = None
+        # torch draws of the policy (DIOMIX's first option, LDSA's Gumbel noise): the global RNG,
+        # or a generator of its own where another thread trains at the same time (overlap_acting)
+        self.torch_rng: torch.Generator | None = None
         # agent-id one-hots [1, N, 1, N], built once (expanded, never copied, per call)
         self.agent_ids = torch.eye(self.n_agents).view(1, self.n_agents, 1, self.n_agents)
 
@@ -67,7 +70,8 @@ class BasicMAC:
         at step ``t`` (hidden state carried), or ``[B, T, N, ...]`` over whole rows when ``t`` is
         None (hidden state from ``init_hidden``)."""
         flat, b, steps = self._build_inputs(ep_batch, t)
-        out = self.agent(flat, self.hidden_states, starts=self._episode_starts(ep_batch, t), test_mode=test_mode)
+        out = self.agent(flat, self.hidden_states, starts=self._episode_starts(ep_batch, t), test_mode=test_mode,
+                         generator=self.torch_rng)
         self.hidden_states = out.hidden
 
         def per_batch(x: torch.Tensor | None) -> torch.Tensor | None:

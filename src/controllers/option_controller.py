@@ -61,7 +61,7 @@ class OptionMAC(BasicMAC):
         q_actions, q_options = out.q, out.option_q
         b = q_actions.shape[0]
         if t_ep == 0:
-            prev = torch.randint(self.n_options, (b, self.n_agents), device=q_actions.device)
+            prev = torch.randint(self.n_options, (b, self.n_agents), device=q_actions.device, generator=self.torch_rng)
         else:
             prev = ep_batch["options"][:, t_ep - 1, :, 0]
         q_running = torch.gather(q_actions, 2, prev[..., None, None].expand(-1, -1, 1, self.n_actions)).squeeze(2)

@@ -23,15 +23,15 @@ def straight_through_onehot(scores: torch.Tensor) -> torch.Tensor:
     return hard - soft.detach() + soft
 
 
-def select_subtasks(logits: torch.Tensor, test_mode: bool) -> torch.Tensor:
+def select_subtasks(logits: torch.Tensor, test_mode: bool, generator: torch.Generator | None = None) -> torch.Tensor:
     """One-hot subtask choice ``[..., K]`` from ``logits [..., K]``.
 
-    Training: hard Gumbel-softmax (tau 1, straight-through), noise drawn afresh on every call.
-    Test: argmax, no gradient to the logits.
+    Training: hard Gumbel-softmax (tau 1, straight-through), noise drawn afresh on every call
+    from ``generator`` (None: torch's global RNG). Test: argmax, no gradient to the logits.
     """
     if test_mode:
         return F.one_hot(logits.argmax(dim=-1), logits.shape[-1]).to(logits.dtype)
-    gumbel = -torch.empty_like(logits).exponential_().log()
+    gumbel = -torch.empty_like(logits).exponential_(generator=generator).log()
     return straight_through_onehot(logits + gumbel)
 
 
@@ -103,12 +103,12 @@ class LDSAAgent(nn.Module):
         return torch.einsum("nth,kha->ntka", g, weights) + self.hyper_b(phi)
 
     def forward(self, inputs: torch.Tensor, hidden: torch.Tensor, starts: torch.Tensor | None = None,
-                test_mode: bool = False) -> AgentOutput:
+                test_mode: bool = False, generator: torch.Generator | None = None) -> AgentOutput:
         """Run ``inputs [BN, T, in]`` from ``hidden [1, BN, 2H]``, restarting at ``starts [BN, T]``;
         Gumbel subtask samples in training, argmax in ``test_mode``."""
         e, g, hidden = self.encode(inputs, hidden, starts)
         phi = self.subtask_representations()
         logits = e @ phi.T
-        selection = select_subtasks(logits, test_mode)
+        selection = select_subtasks(logits, test_mode, generator)
         q = (selection.unsqueeze(-1) * self.subtask_heads(g, phi)).sum(dim=-2)
         return AgentOutput(q, hidden, logits=logits, selection=selection)

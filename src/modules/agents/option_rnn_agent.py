@@ -34,7 +34,7 @@ class OptionRNNAgent(RNNAgent):
         orthogonal_linear_(self.fc_option, init_scale)
 
     def forward(self, inputs: torch.Tensor, hidden: torch.Tensor, starts: torch.Tensor | None = None,
-                test_mode: bool = False) -> AgentOutput:
+                test_mode: bool = False, generator: torch.Generator | None = None) -> AgentOutput:
         h, hidden = self.encode(inputs, hidden, starts)
         q_actions = self.fc2(h).view(*h.shape[:-1], self.n_options, self.n_actions)
         return AgentOutput(q_actions, hidden, option_q=self.fc_option(h))

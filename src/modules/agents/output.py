@@ -9,6 +9,10 @@ import torch
 class AgentOutput(NamedTuple):
     """One forward pass over ``BN = batch * agents`` sequences of length T.
 
+    Every agent's ``forward(inputs [BN, T, in], hidden [1, BN, H], starts [BN, T] | None,
+    test_mode, generator)`` returns one; ``generator`` (None: torch's global RNG) feeds the
+    agent's random draws, if it makes any (LDSA's Gumbel noise).
+
     An agent returns its fields as ``[BN, T, ...]``; a controller lays them out per batch,
     ``[B, T, N, ...]`` (``[B, N, ...]`` for a single rollout step). Fields an agent does not
     compute are None.

@@ -40,6 +40,6 @@ class RNNAgent(nn.Module):
         return run_gru(self.rnn, x, hidden, starts)
 
     def forward(self, inputs: torch.Tensor, hidden: torch.Tensor, starts: torch.Tensor | None = None,
-                test_mode: bool = False) -> AgentOutput:
+                test_mode: bool = False, generator: torch.Generator | None = None) -> AgentOutput:
         h, hidden = self.encode(inputs, hidden, starts)
         return AgentOutput(self.fc2(h), hidden)
