@@ -21,14 +21,21 @@ def _mpe_spread(**kwargs) -> MultiAgentEnv:
     return MPESpreadEnv(**kwargs)
 
 
-def _mpe_tag(**kwargs) -> MultiAgentEnv:
+def _mpe_tag_flee(**kwargs) -> MultiAgentEnv:
     from envs.mpe import MPETagEnv
 
     return MPETagEnv(**kwargs)
 
 
+def _mpe_facmac_tag(**kwargs) -> MultiAgentEnv:
+    from envs.mpe_facmac_tag import MPEFacmacTagEnv
+
+    return MPEFacmacTagEnv(**kwargs)
+
+
 REGISTRY: dict[str, Callable[..., MultiAgentEnv]] = {
     "smax": _smax,
     "mpe_spread": _mpe_spread,
-    "mpe_tag": _mpe_tag,
+    "mpe_tag_flee": _mpe_tag_flee,
+    "mpe_facmac_tag": _mpe_facmac_tag,
 }

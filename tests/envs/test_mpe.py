@@ -214,7 +214,7 @@ def test_unknown_and_bad_env_args_are_rejected():
     with pytest.raises(TypeError, match=r"unknown env_args \['n_agent'\]; " + valid):
         REGISTRY["mpe_spread"](batch_size=1, n_agent=3)
     with pytest.raises(TypeError, match=r"num_good.*'n_obstacles'"):
-        REGISTRY["mpe_tag"](batch_size=1, num_good=2)
+        REGISTRY["mpe_tag_flee"](batch_size=1, num_good=2)
     with pytest.raises(ValueError, match="local_ratio"):
         MPESpreadEnv(batch_size=1, local_ratio=1.5)
     with pytest.raises(ValueError, match="batch_size"):
@@ -296,7 +296,7 @@ def test_env_b_does_not_depend_on_batch_size(cls):
     assert env_seeds(21, 4)[:2] == env_seeds(21, 2)
 
 
-@pytest.mark.parametrize(("name", "cls"), [("mpe_spread", MPESpreadEnv), ("mpe_tag", MPETagEnv)])
+@pytest.mark.parametrize(("name", "cls"), [("mpe_spread", MPESpreadEnv), ("mpe_tag_flee", MPETagEnv)])
 def test_configs_build_through_the_registry(name, cls):
     config = yaml.safe_load((CONFIG_DIR / f"{name}.yaml").read_text())
     assert config["env"] == name

@@ -1,5 +1,6 @@
-# MPE simple_tag_v3 (PettingZoo mpe2), 3 learning predators vs 1 scripted fleeing prey; hyperparameters: paper Table 2
-env: mpe_tag
+# MPE simple_tag_v3 (PettingZoo mpe2), 3 learning predators vs 1 scripted prey that flees the nearest predator
+# (not the paper's Tag, which is mpe_facmac_tag); hyperparameters: paper Table 2
+env: mpe_tag_flee
 env_args:
   n_agents: 3
   n_obstacles: 2
