@@ -11,12 +11,16 @@ import os
 import random
 import sys
 import tempfile
+import warnings
 from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
+
+# sacred 0.8.7 imports pkg_resources, whose deprecation warning would be the first line of every run
+warnings.filterwarnings("ignore", message="pkg_resources is deprecated", category=UserWarning)
 
 from utils.checkpoint import CheckpointError, find_checkpoint, load_state_dicts, read_checkpoint_config
 from utils.config import ConfigError, build_config, merge_resume_config

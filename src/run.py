@@ -242,8 +242,17 @@ def train_loop(state: Run, stop: StopRequest) -> dict[str, float]:
     last_test_stats = run_test(runner, logger, state.token)
     elapsed = time.time() - start
     logger.print_recent_stats(f"finished: t_env {runner.t_env} in {format_seconds(elapsed)}")
+    console.info(final_test_line(last_test_stats, runner.t_env, args.test_nepisode))
     return {**last_test_stats, "env_steps_per_s": (runner.t_env - t_start) / max(elapsed, 1e-9),
             "collect_seconds": timers["collect"], "train_seconds": timers["train"]}
+
+
+def final_test_line(stats: dict[str, float], t_env: int, episodes: int) -> str:
+    """The run's last console line: the final greedy test's mean return (and win rate, where the env reports one)."""
+    line = f"final greedy test ({episodes} episodes) at t_env {t_env}: return {stats['test_return_mean']:.2f}"
+    if "test_won_mean" in stats:
+        line += f", win rate {stats['test_won_mean']:.2f}"
+    return line
 
 
 def collect(state: Run) -> None:

@@ -131,3 +131,21 @@ def test_runs_of_one_config_started_together_get_their_own_directories(tmp_path)
     tokens = sorted(p.name for p in (results / "models").iterdir())
     assert len(tokens) == 2 and tokens[0].endswith("_r1") and tokens[1].endswith("_r2")
     assert len(list((results / "tb_logs").iterdir())) == 2
+
+
+def test_a_run_starts_without_warnings_and_ends_with_its_test_result(tmp_path):
+    """What a newcomer sees: no deprecation warning first (sacred imports pkg_resources), the final
+    checkpoint reported once, the final greedy test's return and win rate last."""
+    import subprocess
+    import sys
+
+    src = Path(__file__).resolve().parents[1] / "src"
+    out = subprocess.run([sys.executable, str(src / "main.py"), "--config=qmix", "--env-config=smax_3m", "with", *TINY,
+                          f"local_results_path={tmp_path}"], capture_output=True, text=True, cwd=src.parent, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    lines = [line for line in (out.stdout + out.stderr).splitlines() if line.strip()]
+    assert "Warning" not in lines[0] and not any("pkg_resources" in line for line in lines)
+    saved = [line.split("saved checkpoint ")[1] for line in lines if "saved checkpoint " in line]
+    assert saved and len(saved) == len(set(saved))
+    final = next(line for line in reversed(lines) if "final greedy test" in line)
+    assert f"at t_env {Path(saved[-1]).name}: return " in final and ", win rate " in final
