@@ -71,9 +71,9 @@ evaluate: false                # load checkpoint_path, run test_nepisode greedy 
 
 # --- DIOMIX --- (options: src/controllers/option_controller.py, losses: src/learners/option_q_learner.py, docs/diomix.md)
 n_options: 4                   # options per agent (paper: "agent option dim")
-option_epsilon_start: -1.0     # epsilon-greedy over options; a negative value means "same as epsilon_start"
-option_epsilon_finish: -1.0    # negative: same as epsilon_finish
-option_epsilon_anneal_time: -1 # negative: same as epsilon_anneal_time
+option_epsilon_start: null     # epsilon-greedy over options; null: the same as epsilon_start
+option_epsilon_finish: null    # null: the same as epsilon_finish
+option_epsilon_anneal_time: null  # null: the same as epsilon_anneal_time
 option_mixer: ""               # Psi, the mixer of the option values: "" = `mixer`, with vdn -> vdn_state (VDN + V(s))
 option_value_loss: advantage   # advantage: Psi mixes A^i = Q_Omega^i - max Q_Omega^i (eq. 3) | q: Psi mixes Q_Omega^i (fig. 7 ablation)
 kappa: 0.1                     # softmax temperature of the option distributions in L_lambda (eq. 4)

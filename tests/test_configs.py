@@ -3,11 +3,12 @@ import re
 
 import pytest
 
-from utils.config import CONFIG_DIR, build_config, load_yaml
+from utils.config import CONFIG_DIR, META_KEYS, build_config, load_yaml
 
 ALG_FILES = sorted(p.stem for p in (CONFIG_DIR / "algs").glob("*.yaml"))
 # The keys an env config sets (config/envs/*.yaml): the paper's per-env rows and their budget.
-ENV_ROWS = sorted({key for p in (CONFIG_DIR / "envs").glob("*.yaml") for key in load_yaml(p)} - {"env", "env_args"})
+ENV_ROWS = sorted({key for p in (CONFIG_DIR / "envs").glob("*.yaml") for key in load_yaml(p)}
+                  - {"env", "env_args", *META_KEYS})
 PAPER_ALGS = ("qmix", "vdn", "diomix", "diomix_vdn", "ldsa")
 
 # Appendix Table 1 (SMAX) and Table 2 (MPE) as config keys (docs/config.md maps each row):

@@ -8,13 +8,13 @@ from controllers import REGISTRY as mac_registry
 from envs import REGISTRY as env_registry
 from main import main
 from tests_support import completed_run_metrics
-from utils.config import CONFIG_DIR, build_config, load_yaml
+from utils.config import CONFIG_DIR, build_config, load_layer
 
 ALGS = sorted(p.stem for p in (CONFIG_DIR / "algs").glob("*.yaml"))
 # one env config per registered env (the first by name, e.g. smax.yaml for smax)
 ENV_CONFIGS = {}
 for path in sorted((CONFIG_DIR / "envs").glob("*.yaml")):
-    ENV_CONFIGS.setdefault(load_yaml(path)["env"], path.stem)
+    ENV_CONFIGS.setdefault(load_layer(CONFIG_DIR / "envs", path.stem)["env"], path.stem)
 TINY = ["t_max=240", "test_interval=120", "test_nepisode=3", "batch_size_run=2", "train_every=40", "batch_size=3",
         "buffer_size=12", "save_model=False", "use_tensorboard=False", "learner_log_interval=1", "rnn_hidden_dim=8",
         "mixing_embed_dim=8", "hypernet_embed=8", "subtask_dim=8", "chunk_length=12", "option_trace_episodes=1"]

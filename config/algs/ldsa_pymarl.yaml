@@ -7,35 +7,20 @@
 #    defaults): our SMAX state is not normalised (norm ~60 on 3m), and a gain near 1 starts
 #    |Q_tot| in the hundreds to a thousand, so TD errors in the 1e4s swamp the first updates.
 # It sets the PyMARL agent size, buffer and epsilon itself, overriding the env config.
+base: ldsa
 name: ldsa_pymarl
-mac: ldsa_mac
-agent: ldsa
-learner: ldsa_learner
-mixer: qmix
 mixing_embed_dim: 32
 hypernet_embed: 64
-mixer_init_scale: 0.001
 rnn_hidden_dim: 64             # env row: the authors' PyMARL agent size
 obs_last_action: true
-obs_agent_id: true
-epsilon_start: 1.0
-epsilon_finish: 0.05
 epsilon_anneal_time: 50000     # env row: the authors' PyMARL anneal
 buffer_size: 5000              # env row: the authors' PyMARL buffer
 batch_size_run: 1
 train_every: 64                # env row: about one update per SMAC episode, as PyMARL
-updates_per_train: 1
-batch_size: 32
 lr: 0.0005
 optimizer: rmsprop
 optim_alpha: 0.99
 optim_eps: 0.00001
 weight_decay: 0.0
-grad_norm_clip: 10.0
-target_update_interval: 200
-gamma: 0.99
-double_q: true
-n_subtasks: 4
 subtask_dim: 64
-lambda_phi: 0.001
-lambda_h: 0.001
+buffer_unit: episode

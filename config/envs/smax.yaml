@@ -1,4 +1,7 @@
-# SMAX 3m (numpy port of JaxMARL's HeuristicEnemySMAX); hyperparameters: paper Table 1
+# SMAX (numpy port of JaxMARL's HeuristicEnemySMAX), 3m; hyperparameters: paper Table 1.
+# The family of every map: --env-config=smax_<map> is this file with env_args.map_name=<map>
+# (smax_25m, smax_27m_vs_30m and smax_smacv2_20_units add their replay storage).
+variants: env_args.map_name
 env: smax
 env_args:
   map_name: "3m"

@@ -1,19 +1,5 @@
-# SMAX 27m_vs_30m (numpy port of JaxMARL's HeuristicEnemySMAX); hyperparameters: paper Table 1
-env: smax
+# SMAX 27m_vs_30m: the smax family with a compact replay storage
+base: smax
 env_args:
   map_name: "27m_vs_30m"
-  reward_scale: 10.0
-  max_steps: 100
-  walls_cause_death: true
-  see_enemy_actions: true
-  attack_mode: "closest"
-t_max: 20000000
-buffer_size: 3000
-train_every: 1024
-chunk_length: 128
-rnn_hidden_dim: 256
-agent_init_scale: 1.0
-epsilon_anneal_time: 800000
-test_interval: 100000
-test_nepisode: 32
-buffer_obs_dtype: uint8          # 3000 episodes: 24.1 GiB as float32, fits 8 GiB only as uint8 codes (docs/performance.md)
+buffer_obs_dtype: uint8            # 3000 chunks: 30.4 GiB as float32, 8.9 GiB as uint8 codes (docs/performance.md)

@@ -12,9 +12,9 @@ from controllers.basic_controller import BasicMAC
 from modules.agents import REGISTRY as agent_registry
 
 
-def _or_default(value: float, default: float) -> float:
-    """Option epsilon keys are negative when they follow the action epsilon keys."""
-    return default if value < 0 else value
+def _or_default(value: float | None, default: float) -> float:
+    """Option epsilon keys are null when they follow the action epsilon keys."""
+    return default if value is None else value
 
 
 class OptionMAC(BasicMAC):

@@ -20,6 +20,8 @@ CONFIG_DIR = Path(__file__).resolve().parents[2] / "config"
 
 # Keys whose value is a dict validated by its consumer (the env factory), not by this schema.
 OPEN_DICTS = {"env_args"}
+# Keys whose default is null ("follow another key"), with the type a set value must have.
+NULLABLE = {"option_epsilon_start": float, "option_epsilon_finish": float, "option_epsilon_anneal_time": int}
 
 
 class ConfigError(ValueError):
@@ -133,6 +135,8 @@ def validate(config: dict[str, Any], schema: dict[str, Any]) -> dict[str, Any]:
             if not isinstance(value, dict):
                 raise ConfigError(f"config key '{key}' expects a mapping, got {type(value).__name__}")
             checked[key] = value
+        elif key in NULLABLE:
+            checked[key] = None if value is None else _coerce(key, value, NULLABLE[key]())
         else:
             checked[key] = _coerce(key, value, default)
     return checked
@@ -192,8 +196,9 @@ RANGES: dict[str, Range] = {
     **dict.fromkeys(("weight_decay", "epsilon_anneal_time", "load_step", "beta_omega", "beta_lambda",
                      "option_trace_episodes", "lambda_phi", "lambda_h", "keep_checkpoints"), NON_NEGATIVE),
     "optim_alpha": Range(0, 1, high_open=True),
-    # negative: "same as the action epsilon" (default.yaml); else a probability
-    **dict.fromkeys(("option_epsilon_start", "option_epsilon_finish"), Range(None, 1)),
+    # null (default.yaml): "same as the action epsilon"; else a probability
+    **dict.fromkeys(("option_epsilon_start", "option_epsilon_finish"), PROBABILITY),
+    "option_epsilon_anneal_time": NON_NEGATIVE,
 }
 # Keys that become a single folder name under results/.
 NAME_KEYS = ("name",)
@@ -208,6 +213,8 @@ def check_ranges(config: dict[str, Any], ranges: dict[str, Range] = RANGES) -> N
         if not isinstance(node, dict) or leaf not in node:
             continue
         value = node[leaf]
+        if value is None and key in NULLABLE:
+            continue
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not allowed.contains(value):
             raise ConfigError(f"config key '{key}' = {value!r} is out of range: allowed {allowed}")
     if "batch_size" in config and "buffer_size" in config and config["batch_size"] > config["buffer_size"]:
@@ -224,14 +231,53 @@ def check_name(what: str, name: str) -> None:
         raise ConfigError(f"{what} = {name!r} must be a plain name, without '/' or '..'")
 
 
+# Keys about a config file itself, not config keys: ``base`` names the file of the same folder it
+# builds on (its keys first, this file's over them); ``variants`` (a dotted config key) lets
+# ``NAME_<value>`` stand for this file with that key set to ``<value>``, e.g. smax_2s3z.
+META_KEYS = ("base", "variants")
+
+
+def load_layer(folder: Path, name: str, chain: tuple[str, ...] = ()) -> dict[str, Any]:
+    """The keys of config ``name`` in ``folder``: ``NAME.yaml`` over the chain of its ``base``
+    files, or, with no such file, the family file ``PREFIX.yaml`` that declares ``variants`` with
+    that key set to the rest of the name. A missing name lists the files and families there."""
+    if name in chain:
+        raise ConfigError(f"{folder / name}.yaml: 'base' chain loops: {' -> '.join((*chain, name))}")
+    path = folder / f"{name}.yaml"
+    if not path.is_file():
+        return _family_member(folder, name, chain)
+    data = load_yaml(path)
+    base = data.pop("base", None)
+    data.pop("variants", None)
+    if base is None:
+        return data
+    if not isinstance(base, str):
+        raise ConfigError(f"{path}: 'base' must name a config file of {folder}, got {base!r}")
+    return recursive_update(load_layer(folder, base, (*chain, name)), data)
+
+
+def _family_member(folder: Path, name: str, chain: tuple[str, ...]) -> dict[str, Any]:
+    families = {p.stem: variants for p in sorted(folder.glob("*.yaml"))
+                if isinstance(variants := load_yaml(p).get("variants"), str)}
+    for family, dotted in families.items():
+        if name.startswith(f"{family}_") and len(name) > len(family) + 1:
+            return recursive_update(load_layer(folder, family, chain),
+                                    parse_overrides([f"{dotted}={name[len(family) + 1:]}"]))
+    existing = sorted(p.stem for p in folder.glob("*.yaml")) if folder.is_dir() else []
+    also = "".join(f"; and {family}_<{dotted}>" for family, dotted in families.items())
+    raise ConfigError(f"config file not found: {folder / name}.yaml\n  available in {folder}: "
+                      f"{', '.join(existing) or '(none)'}{also}")
+
+
 def build_config(alg: str, env: str, overrides: list[str], config_dir: Path = CONFIG_DIR) -> dict[str, Any]:
-    """Merge default.yaml, envs/ENV.yaml, algs/ALG.yaml and the `with` overrides; validate
-    types (against the defaults) and ranges (RANGES)."""
+    """Merge default.yaml, envs/ENV.yaml, algs/ALG.yaml (each over its ``base`` chain; ENV may
+    name a member of a family, e.g. smax_2s3z) and the `with` overrides; validate types
+    (against the defaults) and ranges (RANGES)."""
     check_name("--config", alg)
     check_name("--env-config", env)
     schema = load_yaml(config_dir / "default.yaml")
-    env_config = load_yaml(config_dir / "envs" / f"{env}.yaml")
-    alg_config = load_yaml(config_dir / "algs" / f"{alg}.yaml")
+    env_config = load_layer(config_dir / "envs", env)
+    alg_config = load_layer(config_dir / "algs", alg)
     config = schema
     for layer, source in ((env_config, f"envs/{env}.yaml"), (alg_config, f"algs/{alg}.yaml")):
         try:

@@ -96,9 +96,15 @@ def test_out_of_range_values_name_key_value_and_range(override, key, allowed):
 def test_smax_max_steps_and_option_epsilon_ranges():
     with pytest.raises(ConfigError, match=r"'env_args.max_steps' = -5 is out of range: allowed \[1, inf\)"):
         build_config("diomix", "smax_3m", ["env_args.max_steps=-5"])
-    assert build_config("diomix", "smax_3m", ["option_epsilon_start=-1"])["option_epsilon_start"] == -1.0
-    with pytest.raises(ConfigError, match=r"'option_epsilon_start' = 2.0 is out of range: allowed \(-inf, 1\]"):
-        build_config("diomix", "smax_3m", ["option_epsilon_start=2"])
+    assert build_config("diomix", "smax_3m", [])["option_epsilon_start"] is None  # null: the action epsilon's
+    assert build_config("diomix", "smax_3m", ["option_epsilon_start=0.5"])["option_epsilon_start"] == 0.5
+    assert build_config("diomix", "smax_3m", ["option_epsilon_start=0.5", "option_epsilon_start=null"])[
+        "option_epsilon_start"] is None
+    for value in ("2", "-1"):
+        with pytest.raises(ConfigError, match=r"'option_epsilon_start' = .* is out of range: allowed \[0, 1\]"):
+            build_config("diomix", "smax_3m", [f"option_epsilon_start={value}"])
+    with pytest.raises(ConfigError, match="'option_epsilon_anneal_time' expects int"):
+        build_config("diomix", "smax_3m", ["option_epsilon_anneal_time=abc"])
     with pytest.raises(ConfigError, match="'batch_size' = 64 exceeds buffer_size 32"):
         build_config("qmix", "mpe_spread", ["batch_size=64", "buffer_size=32"])
 
@@ -114,3 +120,47 @@ def test_every_shipped_config_is_in_range():
     for alg in sorted(p.stem for p in (CONFIG_DIR / "algs").glob("*.yaml")):
         for env in sorted(p.stem for p in (CONFIG_DIR / "envs").glob("*.yaml")):
             build_config(alg, env, [])
+
+
+def write_configs(root, algs: dict, envs: dict):
+    for folder, files in (("algs", algs), ("envs", envs)):
+        (root / folder).mkdir(parents=True, exist_ok=True)
+        for name, text in files.items():
+            (root / folder / f"{name}.yaml").write_text(text)
+    (root / "default.yaml").write_text((CONFIG_DIR / "default.yaml").read_text())
+    return root
+
+
+def test_a_file_builds_on_its_base_and_a_loop_is_named(tmp_path):
+    root = write_configs(tmp_path, {"a": "name: a\nlr: 0.5\ngamma: 0.5\n", "b": "base: a\nname: b\nlr: 0.25\n",
+                                    "c": "base: b\nname: c\n", "x": "base: y\n", "y": "base: x\n"},
+                         {"e": "env: mpe_spread\nenv_args: {n_agents: 2}\n"})
+    config = build_config("c", "e", [], config_dir=root)
+    assert (config["name"], config["lr"], config["gamma"]) == ("c", 0.25, 0.5)
+    assert "base" not in config
+    with pytest.raises(ConfigError, match=r"'base' chain loops: x -> y -> x"):
+        build_config("x", "e", [], config_dir=root)
+
+
+def test_a_family_member_is_its_family_file_with_the_variant_key_set(tmp_path):
+    root = write_configs(tmp_path, {"a": "name: a\n"},
+                         {"fam": "variants: env_args.map_name\nenv: smax\nenv_args: {map_name: 3m}\nt_max: 7\n",
+                          "fam_big": "base: fam\nenv_args: {map_name: 27m_vs_30m}\nbuffer_obs_dtype: uint8\n"})
+    member = build_config("a", "fam_2s3z", [], config_dir=root)
+    assert member["env_args"]["map_name"] == "2s3z" and member["t_max"] == 7 and "variants" not in member
+    big = build_config("a", "fam_big", [], config_dir=root)
+    assert big["env_args"]["map_name"] == "27m_vs_30m" and big["buffer_obs_dtype"] == "uint8"
+    with pytest.raises(ConfigError, match=r"config file not found: .*nope.yaml\n  available in .*: fam, fam_big; "
+                                          r"and fam_<env_args.map_name>"):
+        build_config("a", "nope", [], config_dir=root)
+
+
+def test_every_smax_map_has_its_env_config_and_an_unknown_map_names_the_valid_ones(capsys):
+    from envs.smax.scenarios import SCENARIOS
+    from main import main
+
+    for map_name in SCENARIOS:
+        assert build_config("qmix", f"smax_{map_name}", [])["env_args"]["map_name"] == map_name
+    assert main(["--config=qmix", "--env-config=smax_3mm"]) == 2
+    err = capsys.readouterr().err
+    assert "3mm" in err and "2s3z" in err and "27m_vs_30m" in err

@@ -1,18 +1,15 @@
 """SMAXEnv: the batched training interface, its info flags, reward scale and configs."""
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
-import yaml
 
 from envs import REGISTRY
 from envs.smax import SCENARIOS
 from envs.smax.heuristic_enemy import HeuristicPolicy
 from envs.smax.smax_env import SMAXEnv
+from utils.config import build_config
 
-CONFIG_DIR = Path(__file__).resolve().parents[3] / "config" / "envs"
 STOP = 4
 
 
@@ -190,19 +187,12 @@ def test_render_returns_an_rgb_frame():
     assert frame.std() > 0
 
 
-@pytest.mark.parametrize("path", sorted(CONFIG_DIR.glob("smax*.yaml")), ids=lambda p: p.name)
-def test_env_configs_build(path):
-    config = yaml.safe_load(path.read_text())
-    assert config["env"] == "smax"
-    expected_map = "3m" if path.stem == "smax" else path.stem[len("smax_"):]
-    assert config["env_args"]["map_name"] == expected_map
+@pytest.mark.parametrize("map_name", sorted(SCENARIOS))
+def test_every_map_has_an_env_config_that_builds(map_name):
+    config = build_config("qmix", f"smax_{map_name}", [])
+    assert config["env"] == "smax" and config["env_args"]["map_name"] == map_name
     env = REGISTRY["smax"](batch_size=2, **config["env_args"])
-    assert env.world.map_name == expected_map
-
-
-def test_every_map_has_a_config():
-    names = {p.stem for p in CONFIG_DIR.glob("smax_*.yaml")}
-    assert names == {f"smax_{m}" for m in SCENARIOS}
+    assert env.world.map_name == map_name
 
 
 @pytest.mark.parametrize("map_name", ["3m", "2s3z", "6h_vs_8z", "smacv2_10_units"])
