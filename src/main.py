@@ -74,13 +74,12 @@ def check_components(config: dict[str, Any]) -> None:
 
     for key, registry in (("env", envs), ("runner", runners), ("mac", macs), ("agent", agents),
                           ("action_selector", selectors), ("learner", learners), ("mixer", mixers),
-                          ("option_mixer", mixers), ("buffer_unit", buffers)):
-        if key == "option_mixer" and not config[key]:
-            continue
+                          ("buffer_unit", buffers)):
         if config[key] not in registry:
             raise ConfigError(f"config key '{key}': unknown value '{config[key]}' (valid: {', '.join(sorted(registry))})")
     try:
         check_components_fit(config["mac"], config["agent"], config["learner"])
+        learners[config["learner"]].check_config(config)
     except ValueError as err:
         raise ConfigError(str(err)) from err
     try:

@@ -25,7 +25,6 @@ from runners import REGISTRY as runner_registry
 from utils.checkpoint import CheckpointError, find_checkpoint, load_state_dicts, save_state_dicts, write_checkpoint_dir
 from utils.background import BackgroundCall
 from utils.logging import Logger, get_console_logger
-from utils.option_analytics import action_names, batch_option_stats, write_action_names, write_trace
 from utils.preemption import Preempted, StopRequest
 from utils.rng import global_rng_state, set_global_rng_state
 from utils.run_lock import run_lock
@@ -308,22 +307,18 @@ def overlapped_iteration(state: Run, timers: dict[str, float]) -> None:
 def run_test(runner, logger: Logger, token: str = "") -> dict[str, float]:
     """One greedy test phase; returns its stats by name.
 
-    Where the controller stores options (DIOMIX, LDSA), logs the option analytics as
-    ``test_option_*`` and, with ``option_trace_episodes`` > 0 and a run ``token``, dumps the first
-    test episodes to ``<local_results_path>/option_traces/<token>/<t_env>.csv``.
+    Logs the controller's own statistics of the test episodes as ``test_<key>`` (DIOMIX and LDSA:
+    the option analytics) and, with ``option_trace_episodes`` > 0 and a run ``token``, lets it
+    write the first test episodes to ``<local_results_path>/option_traces/<token>/<t_env>.csv``.
     """
     batch = runner.run(test_mode=True)
-    field = runner.mac.executing_option_field
-    if field is not None:
-        info = runner.get_env_info()
-        for key, value in batch_option_stats(batch, field, runner.mac.n_options, info["n_actions"],
-                                             runner.mac.first_policy_step).items():
-            logger.log_stat(f"test_{key}", value, runner.t_env)
-        n_trace = runner.args.option_trace_episodes
-        if token and n_trace > 0:
-            trace_dir = Path(runner.args.local_results_path) / "option_traces" / token
-            write_trace(trace_dir / f"{runner.t_env}.csv", batch, field, n_trace)
-            write_action_names(trace_dir, action_names(info))
+    info = runner.get_env_info()
+    for key, value in runner.mac.test_stats(batch, info).items():
+        logger.log_stat(f"test_{key}", value, runner.t_env)
+    n_trace = runner.args.option_trace_episodes
+    if token and n_trace > 0:
+        path = Path(runner.args.local_results_path) / "option_traces" / token / f"{runner.t_env}.csv"
+        runner.mac.write_test_trace(batch, path, n_trace, info)
     return {key: values[-1][1] for key, values in logger.recent.items() if key.startswith("test_")}
 
 

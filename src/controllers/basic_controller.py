@@ -82,6 +82,13 @@ class BasicMAC:
 
         return out._replace(**{field: per_batch(getattr(out, field)) for field in PER_AGENT_FIELDS})
 
+    def test_stats(self, batch: EpisodeBatch, env_info: dict) -> dict[str, float]:
+        """Statistics of a test phase's episodes beyond the runner's (none for plain action values)."""
+        return {}
+
+    def write_test_trace(self, batch: EpisodeBatch, path, n_episodes: int, env_info: dict) -> None:
+        """A trace file of a test phase's first episodes, for controllers that have one to write."""
+
     def init_hidden(self, batch_size: int) -> None:
         self.hidden_states = self.agent.init_hidden(batch_size * self.n_agents)
 

@@ -8,10 +8,11 @@ import torch.nn as nn
 
 from components.episode_buffer import EpisodeBatch
 from controllers.basic_controller import BasicMAC
+from controllers.option_stats import OptionTestStats
 from modules.agents import REGISTRY as agent_registry
 
 
-class LDSAMAC(BasicMAC):
+class LDSAMAC(OptionTestStats, BasicMAC):
     """BasicMAC whose agents pick a subtask every step and act greedily (eps-greedy) on its head.
 
     ``select_actions`` writes ``options [B, T, N, 1]`` (long) at ``ts = t``: the subtask whose
@@ -27,7 +28,7 @@ class LDSAMAC(BasicMAC):
     executing_option_field = "options"
 
     def __init__(self, scheme: dict, groups: dict, args: SimpleNamespace):
-        # named as DIOMIX's option count, which the test-phase analytics read (run.run_test)
+        # named as DIOMIX's option count, which the test-phase analytics read (OptionTestStats)
         self.n_options = args.n_subtasks
         super().__init__(scheme, groups, args)
 

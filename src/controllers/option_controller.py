@@ -9,6 +9,7 @@ import torch.nn as nn
 from components.action_selectors import EpsilonGreedyActionSelector
 from components.episode_buffer import EpisodeBatch
 from controllers.basic_controller import BasicMAC
+from controllers.option_stats import OptionTestStats
 from modules.agents import REGISTRY as agent_registry
 
 
@@ -17,7 +18,7 @@ def _or_default(value: float | None, default: float) -> float:
     return default if value is None else value
 
 
-class OptionMAC(BasicMAC):
+class OptionMAC(OptionTestStats, BasicMAC):
     """BasicMAC whose agents choose an option every step and act under the previous one.
 
     Index convention (docs/diomix.md): at step t agent i acts with the option chosen at t-1,

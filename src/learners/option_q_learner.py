@@ -61,10 +61,16 @@ class OptionQLearner(QLearner):
 
     controller_kinds = ("options",)
 
-    def __init__(self, mac, scheme: dict, logger, args: SimpleNamespace):
-        if args.option_value_loss not in OPTION_VALUE_LOSSES:
-            raise ValueError(f"config key 'option_value_loss': unknown value '{args.option_value_loss}' "
+    @classmethod
+    def check_config(cls, config: dict) -> None:
+        """``option_value_loss`` and ``option_mixer`` must name what exists."""
+        if config["option_value_loss"] not in OPTION_VALUE_LOSSES:
+            raise ValueError(f"config key 'option_value_loss': unknown value '{config['option_value_loss']}' "
                              f"(valid: {', '.join(OPTION_VALUE_LOSSES)})")
+        option_mixer_name(SimpleNamespace(**config))
+
+    def __init__(self, mac, scheme: dict, logger, args: SimpleNamespace):
+        self.check_config(vars(args))
         # Psi exists before QLearner builds the optimiser over ``modules()``.
         self.option_mixer = mixer_registry[option_mixer_name(args)](args.n_agents, args.state_shape, args)
         self.target_option_mixer = copy.deepcopy(self.option_mixer)

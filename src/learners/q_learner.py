@@ -49,6 +49,10 @@ class QLearner:
         self.log_stats_t = -args.learner_log_interval - 1
         self.init_optimiser()
 
+    @classmethod
+    def check_config(cls, config: dict) -> None:
+        """Raise ValueError naming the key of a value this learner cannot use (run before anything is built)."""
+
     def init_optimiser(self) -> None:
         """One optimiser over every trained module (the non-target entries of ``modules``)."""
         self.params = [p for name, module in self.modules().items() if not name.startswith("target_")

@@ -65,3 +65,12 @@ def test_mixers_get_the_joint_choice_and_the_greedy_values():
     assert torch.allclose(online.max_qs, masked)
     assert torch.equal(target.choices.sum(-1), torch.ones_like(target.qs))
     assert torch.equal(target.states, batch["state"][:, 1:])
+
+
+@pytest.mark.parametrize("override, message", [("option_mixer=nope", "config key 'option_mixer': unknown mixer 'nope'"),
+                                               ("option_value_loss=nope", "config key 'option_value_loss': unknown value")])
+def test_a_learner_checks_its_own_keys_before_anything_is_written(tmp_path, capsys, override, message):
+    results = tmp_path / "results"
+    assert main(["--config=diomix", "--env-config=smax_3m", "with", override, f"local_results_path={results}"]) == 2
+    assert message in capsys.readouterr().err
+    assert not results.exists()
