@@ -12,8 +12,8 @@ class EpsilonGreedyActionSelector:
 
     ``select(values [B, N, A], avail [B, N, A] or None, t_env, test_mode) -> actions [B, N] long``
     (on the CPU; ``avail`` None: every choice is available, as for options). Random choices are uniform over each agent's available actions; test mode is
-    greedy. The choice runs in numpy: at rollout sizes a torch op costs 5-15 us of dispatch on a
-    CPU, a numpy op ~1 us, and the runner hands the actions to a numpy env anyway. Random draws
+    greedy. The choice runs in numpy: at rollout sizes a torch op's dispatch on a CPU costs several
+    times a numpy op's (docs/performance.md), and the runner hands the actions to a numpy env anyway. Random draws
     come from numpy's global RNG (seeded by the run and saved in its checkpoints) unless ``rng``
     is given.
     """

@@ -82,8 +82,8 @@ class EpisodeBatch:
         """Write arrays into ``[bs, ts]`` of the named fields (applying preprocess transforms).
 
         On the CPU the write goes through numpy views of the tensors (same storage): a torch
-        indexed assignment costs ~30 us of dispatch per field, numpy's ~1 us, and the runner
-        writes every field every step.
+        indexed assignment's dispatch costs an order of magnitude more than numpy's, and the
+        runner writes every field every step (docs/performance.md).
         """
         index = (bs, ts)
         for field, value in data.items():

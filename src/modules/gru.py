@@ -15,7 +15,8 @@ def run_gru(rnn: nn.GRU, x: torch.Tensor, hidden: torch.Tensor,
     call; with one, step by step through the same cell.
 
     For T = 1 (every rollout step) the same equations run as ``torch.gru_cell`` on the GRU's
-    own weights: nn.GRU's sequence machinery costs ~90 us more per call at rollout sizes.
+    own weights: at rollout sizes nn.GRU's sequence machinery costs more than the cell itself
+    (docs/performance.md).
     """
     if starts is not None:
         hidden = hidden * (1 - starts[:, 0]).to(hidden.dtype)[None, :, None]
