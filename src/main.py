@@ -25,6 +25,7 @@ warnings.filterwarnings("ignore", message="pkg_resources is deprecated", categor
 from utils.checkpoint import CheckpointError, find_checkpoint, load_state_dicts, read_checkpoint_config
 from utils.config import ConfigError, build_config, merge_resume_config
 from utils.preemption import EXIT_PREEMPTED, Aborted, Preempted, StopRequest
+from utils import sweep_env
 from utils.run_lock import run_lock
 
 # Exit statuses (docs/lifecycle.md): 0 completed, 1 the run failed (sacred FAILED), 2 bad input
@@ -224,6 +225,7 @@ def run_experiment(config: dict[str, Any]) -> int:
     from run import env_label, run
 
     SETTINGS.CAPTURE_MODE = "sys"
+    SETTINGS.HOST_INFO.CAPTURED_ENV = sorted({*SETTINGS.HOST_INFO.CAPTURED_ENV, *sweep_env.CAPTURED})
     SETTINGS.CONFIG.READ_ONLY_CONFIG = False
     experiment = Experiment("diomix", save_git_info=False)
     experiment.captured_out_filter = apply_backspaces_and_linefeeds

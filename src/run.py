@@ -28,6 +28,7 @@ from utils.logging import Logger, get_console_logger
 from utils.preemption import Preempted, StopRequest
 from utils.rng import global_rng_state, set_global_rng_state
 from utils.run_lock import run_lock
+from utils.sweep_env import node_info, token_from_env
 from utils.timing import format_seconds, time_left
 
 ENV_SIZES = ("n_agents", "n_actions", "obs_shape", "state_shape", "episode_limit")
@@ -136,7 +137,11 @@ def load_networks(state: Run, checkpoint_path: str, load_step: int) -> Path:
 def run_token(config: dict[str, Any], sacred_run) -> str:
     """The run's name under models/, tb_logs/ and option_traces/: alg, env, seed, start time,
     and the sacred run id (``_p<pid>`` without sacred), so that runs of one sweep that start in
-    the same second never share a directory (their sacred ids differ within their results path)."""
+    the same second never share a directory (their sacred ids differ within their results path).
+    A sweep fixes the token of each run it launches (utils/sweep_env.py), to find it again."""
+    fixed = token_from_env()
+    if fixed:
+        return fixed
     run_id = getattr(sacred_run, "_id", None)
     suffix = f"r{run_id}" if run_id is not None else f"p{os.getpid()}"
     return f"{config['name']}_{env_label(config)}_seed{config['seed']}_{datetime.now():%Y-%m-%d_%H-%M-%S}_{suffix}"
@@ -154,6 +159,8 @@ def run(sacred_run, config: dict[str, Any]) -> dict[str, float]:
         token = run_token(config, sacred_run)
     logger = Logger(console)
     logger.setup_sacred(sacred_run)
+    if sacred_run is not None:  # benchmarks train without sacred
+        sacred_run.info.update({"token": token, **node_info()})
     state = build_run(config, logger, token)
     runner = state.runner
     console.info(f"run {token}: {env_label(config)} with {config['name']}; env info {runner.get_env_info()}")

@@ -13,30 +13,40 @@ OOM kill or a leaked global of one run cannot take the others down. Its console 
 Ray starts locally on all cores (``ray.init()``) unless ``--address=auto|ray://host:port`` names
 a cluster, whose nodes must see this checkout and the results folder at the same paths. A run
 reserves ``--cpus-per-run`` CPUs (also its ``torch_threads`` unless overridden) and
-``--gpus-per-run`` GPUs. A failed run is retried up to ``--max-retries`` times (config errors,
-exit status 2, are not retried) and the failures are listed at the end. Runs whose completed
-record already exists are skipped, and so are runs whose RUNNING record has a live heartbeat
-(being run elsewhere); a RUNNING record without a heartbeat for 5 minutes is a dead run and is
-redone (see ``tools/sweep_plan.py`` for how a record is matched).
+``--gpus-per-run`` GPUs, and checkpoints every SAVE_INTERVAL env steps unless
+``save_model_interval`` is given. Runs whose completed record already exists are skipped, and so
+are runs another sweep or a live run by hand is running (``tools/sweep_plan.py``); every other
+run continues from the newest complete checkpoint of its fixed token, if it has one
+(``tools/sweep_task.py``), so rerunning an interrupted sweep loses at most one checkpoint
+interval per run. A failed try, a preempted one (exit 75) or one lost with its node is retried,
+also by resuming, up to ``--max-retries`` times (config errors, exit status 2, are not retried),
+and the failures are listed at the end.
 Exit status: 0 when every run completed, 1 when some failed, 2 for a bad sweep, 130 on Ctrl-C.
 """
 from __future__ import annotations
 
 import argparse
 import os
-import subprocess
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
-from tools.sweep_plan import (Grid, RetryBook, RunSpec, SweepError, expected_config, find_completed,
-                              load_grid_file, parse_override_items, parse_seeds)
+from tools.sweep_plan import (Grid, RetryBook, RunSpec, SweepError, expected_config, find_completed, find_running,
+                              load_grid_file, parse_override_items, parse_seeds, spec_token)
+from tools.sweep_task import CLAIMED_ELSEWHERE, models_dir, resume_point
 from utils.config import ConfigError
+from utils.preemption import EXIT_PREEMPTED
 
-MAIN = Path(__file__).resolve().parent / "main.py"
+SRC = Path(__file__).resolve().parent
 PROGRESS_EVERY_S = 30.0
 CONFIG_ERROR = 2
+# Env steps between a sweep run's checkpoints: the largest full-buffer checkpoint we measured
+# (smax_5m_vs_6m, 1.3 GB, 37 s on a loaded 2-core machine running 838 env steps/s) costs 4 % of
+# the wall time at this interval (docs/reproduce.md, "Interrupted sweeps"). Two are kept, so a
+# run killed after its final save still has one before t_max to resume from.
+SAVE_INTERVAL = 750_000
+KEEP_CHECKPOINTS = 2
 
 
 def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
@@ -79,22 +89,32 @@ def build_grid(args: argparse.Namespace, overrides: list[str]) -> Grid:
 
 
 def with_execution_defaults(spec: RunSpec, cpus_per_run: float) -> RunSpec:
-    """Give a run as many torch threads as it reserves CPUs, unless the sweep says otherwise
-    (the default of 2 threads would oversubscribe cores shared by several runs)."""
-    keys = {k for k, _ in spec.overrides}
-    if "torch_threads" in keys:
-        return spec
-    threads = max(1, int(cpus_per_run))
-    return RunSpec(spec.alg, spec.env, spec.seed, tuple(sorted((*spec.overrides, ("torch_threads", threads)))), spec.tags)
+    """Give a run as many torch threads as it reserves CPUs (the default of 2 threads would
+    oversubscribe cores shared by several runs), SAVE_INTERVAL and KEEP_CHECKPOINTS, unless the
+    sweep says otherwise."""
+    defaults = {"torch_threads": max(1, int(cpus_per_run)), "save_model_interval": SAVE_INTERVAL,
+                "keep_checkpoints": KEEP_CHECKPOINTS}
+    overrides = {**defaults, **dict(spec.overrides)}
+    return RunSpec(spec.alg, spec.env, spec.seed, tuple(sorted(overrides.items())), spec.tags)
 
 
-def run_in_subprocess(argv: list[str], cwd: str, log_path: str) -> int:
-    """Body of a Ray task: one ``python src/main.py`` run, its output appended to ``log_path``."""
-    Path(log_path).parent.mkdir(parents=True, exist_ok=True)
-    with open(log_path, "a") as log:
-        log.write(f"$ python {MAIN} {' '.join(argv)}\n")
-        log.flush()
-        return subprocess.run([sys.executable, str(MAIN), *argv], cwd=cwd, stdout=log, stderr=subprocess.STDOUT).returncode
+def remote_job(src: str, job: dict[str, Any]) -> dict[str, Any]:
+    """Body of a Ray task, shipped by value: put ``src/`` (the same path on every node) on the
+    worker's path, then run the spec (tools.sweep_task.run_job)."""
+    if src not in sys.path:
+        sys.path.insert(0, src)
+    from tools.sweep_task import run_job
+
+    return run_job(job)
+
+
+def job_of(spec: RunSpec, config: dict[str, Any]) -> dict[str, Any]:
+    """What the task of ``spec`` needs, as plain data, with the results folder made absolute
+    (a Ray worker's working directory is not this one)."""
+    config = {**config, "local_results_path": str(Path(config["local_results_path"]).resolve())}
+    log = Path(config["local_results_path"]) / "sweep_logs" / f"{spec.key}.log"
+    return {"key": spec.key, "argv": spec.argv(), "cwd": os.getcwd(), "log": str(log), "config": config,
+            "token": spec_token(spec, config)}
 
 
 def log_tail(path: Path, lines: int = 3) -> str:
@@ -107,9 +127,9 @@ def log_tail(path: Path, lines: int = 3) -> str:
 
 
 def plan(args: argparse.Namespace, overrides: list[str]) -> tuple[list[RunSpec], dict[str, dict[str, Any]],
-                                                                  dict[str, Path], dict[str, Path]]:
-    """(specs, expected config per key, completed run dir per key, live running run dir per
-    key); raises SweepError/ConfigError."""
+                                                                  dict[str, Path], dict[str, str]]:
+    """(specs, expected config per key, completed run dir per key, why each spec that runs
+    elsewhere is taken); raises SweepError/ConfigError."""
     specs = [with_execution_defaults(s, args.cpus_per_run) for s in build_grid(args, overrides).expand()]
     configs = {}
     for spec in specs:
@@ -118,7 +138,7 @@ def plan(args: argparse.Namespace, overrides: list[str]) -> tuple[list[RunSpec],
         except ConfigError as err:
             raise ConfigError(f"{spec.label()}: {err}") from None
     completed = find_completed(specs, configs)
-    running = {k: v for k, v in find_completed(specs, configs, status="RUNNING").items() if k not in completed}
+    running = {k: v for k, v in find_running(specs, configs).items() if k not in completed}
     return specs, configs, completed, running
 
 
@@ -127,12 +147,12 @@ def drive(book: RetryBook, configs: dict[str, dict[str, Any]], args: argparse.Na
     import ray
 
     # Ship the task's code by value: Ray workers cannot import this module (src/ is not on
-    # their path, and cluster nodes may not have it there either).
-    module = sys.modules[run_in_subprocess.__module__]
+    # their path until remote_job puts it there).
+    module = sys.modules[remote_job.__module__]
     if module.__name__ != "__main__":
         ray.cloudpickle.register_pickle_by_value(module)
-    remote = ray.remote(run_in_subprocess).options(num_cpus=args.cpus_per_run, num_gpus=args.gpus_per_run,
-                                                    max_retries=0)
+    # max_retries=0: the book retries, so that a retry resumes and counts against --max-retries.
+    remote = ray.remote(remote_job).options(num_cpus=args.cpus_per_run, num_gpus=args.gpus_per_run, max_retries=0)
     in_flight: dict[Any, str] = {}
     try:
         loop(book, configs, args, remote, in_flight)
@@ -153,8 +173,7 @@ def loop(book: RetryBook, configs: dict[str, dict[str, Any]], args: argparse.Nam
     while not book.finished:
         parallel = slots(ray.cluster_resources(), args.cpus_per_run, args.gpus_per_run)
         while len(in_flight) < parallel and (spec := book.start_next()) is not None:
-            log = Path(configs[spec.key]["local_results_path"]) / "sweep_logs" / f"{spec.key}.log"
-            in_flight[remote.remote(spec.argv(), os.getcwd(), str(log.resolve()))] = spec.key
+            in_flight[remote.remote(str(SRC), job_of(spec, configs[spec.key]))] = spec.key
             print(f"[sweep] start {spec.label()} (try {book.attempts[spec.key].tries}, key {spec.key})", flush=True)
         ready, _ = ray.wait(list(in_flight), num_returns=1, timeout=PROGRESS_EVERY_S)
         for ref in ready:
@@ -172,19 +191,40 @@ def report(book: RetryBook, key: str, ref: Any, config: dict[str, Any]) -> None:
     label = book.attempts[key].spec.label()
     log = Path(config["local_results_path"]) / "sweep_logs" / f"{key}.log"
     try:
-        code = ray.get(ref)
-    except ray.exceptions.RayError as err:
+        result = ray.get(ref)
+    except ray.exceptions.RayError as err:  # the worker or its node died: the run is resumed
         last_line = (str(err).strip().splitlines() or [""])[-1]
-        code, error = None, f"ray task failed: {type(err).__name__}: {last_line}"
+        result, error = {"code": None}, f"ray task failed: {type(err).__name__}: {last_line}"
     else:
-        error = f"exit status {code}: {log_tail(log)}"
+        if "outcome" in result:
+            book.skip(key)
+            how = "already running elsewhere" if result["outcome"] == CLAIMED_ELSEWHERE else "completed elsewhere"
+            print(f"[sweep] skip {label}: {how} ({result['detail']})", flush=True)
+            return
+        error = (f"preempted (exit status {EXIT_PREEMPTED}) after writing a checkpoint" if result["code"] == EXIT_PREEMPTED
+                 else f"exit status {result['code']}: {log_tail(log)}")
+    code = result["code"]
+    where = f" on node {result['node_ip']}" if result.get("node_ip") else ""
+    resumed = f", resumed from t_env {result['resumed_from']}" if result.get("resumed_from") is not None else ""
     if code == 0:
         book.succeed(key)
-        print(f"[sweep] done {label}", flush=True)
+        print(f"[sweep] done {label}{where}{resumed}", flush=True)
         return
     again = book.fail(key, error, retryable=code != CONFIG_ERROR)
-    note = " -> retrying" if again else " (config error: not retried)" if code == CONFIG_ERROR else ""
-    print(f"[sweep] FAILED {label}: {error}{note}", flush=True)
+    note = " -> retrying (resumes from its newest checkpoint)" if again else \
+        " (config error: not retried)" if code == CONFIG_ERROR else ""
+    print(f"[sweep] FAILED {label}{where}{resumed}: {error}{note}", flush=True)
+
+
+def dry_run_state(spec: RunSpec, config: dict[str, Any], completed: dict[str, Path], running: dict[str, str]) -> str:
+    """What the sweep would do with ``spec``: skip it (completed, running elsewhere), resume it
+    from a step (and which checkpoint), or start it."""
+    if spec.key in completed:
+        return f"completed {completed[spec.key]}"
+    if spec.key in running:
+        return f"running elsewhere {running[spec.key]}"
+    resume = resume_point(models_dir(config, spec_token(spec, config)), config["t_max"])
+    return f"to run: resume from t_env {resume.name} ({resume})" if resume else "to run from scratch"
 
 
 def slots(resources: dict[str, float], cpus: float, gpus: float) -> int:
@@ -208,9 +248,7 @@ def main(argv: list[str]) -> int:
           f"{len(book.pending)} to run", flush=True)
     if args.dry_run:
         for spec in specs:
-            state = (f"completed {completed[spec.key]}" if spec.key in completed else
-                     f"running elsewhere {running[spec.key]}" if spec.key in running else "to run")
-            print(f"  {spec.key}  {spec.label()}: {state}")
+            print(f"  {spec.key}  {spec.label()}: {dry_run_state(spec, configs[spec.key], completed, running)}")
         return 0
     if book.pending:
         import ray

@@ -10,7 +10,8 @@ figure 6c ablation), plus the ``--keys`` asked for. ``summary.csv`` (also printe
 env, map, variant), the median and 25/75 percentiles over seeds of the final test return and win
 rate (and of any ``--metrics``), a run's final value being the mean of its last ``--last`` test
 phases (default 1). Only COMPLETED training runs count (no ``evaluate=True`` records); where one seed of a
-variant completed more than once, the newest record is kept. The records that do not count are
+variant completed more than once, the newest record is kept. A resumed run's metrics are led by
+those of the runs it continues, up to its checkpoint (``utils.run_records.with_predecessors``). The records that do not count are
 listed by status on stderr, a RUNNING record whose heartbeat stopped more than ``--dead-after``
 minutes ago (killed: SIGKILL, the OOM killer, a lost node) as DEAD, apart from the live ones.
 """
@@ -31,12 +32,13 @@ SRC_DIR = Path(__file__).resolve().parents[1]
 if str(SRC_DIR) not in sys.path:
     sys.path.insert(0, str(SRC_DIR))
 
-from utils.run_records import STALE_AFTER_S, record_status, utc_now  # noqa: E402
+from utils.run_records import STALE_AFTER_S, record_status, utc_now, with_predecessors  # noqa: E402
 
 TIDY_COLUMNS = ["alg", "env", "map", "seed", "t_env", "metric", "value", "run"]
 # Keys that never make a variant: identity columns, and keys that say where/how a run executed.
 NOT_VARIANTS = {"name", "env", "env_args.map_name", "seed", "local_results_path", "torch_threads", "use_cuda",
-                "use_tensorboard", "save_model", "checkpoint_path", "load_step", "resume", "evaluate"}
+                "use_tensorboard", "save_model", "save_model_interval", "keep_checkpoints", "checkpoint_path",
+                "load_step", "resume", "evaluate"}
 FINAL_METRICS = {"test_return": "test_return_mean", "test_won": "test_won_mean"}
 
 
@@ -85,7 +87,7 @@ def read_records(results: Path, stale_after_s: float = STALE_AFTER_S) -> tuple[l
         if status != "COMPLETED":
             others.setdefault(status, []).append(rel)
             continue
-        records.append(Record(rel, config, metrics, run.get("start_time", "")))
+        records.append(Record(rel, config, with_predecessors(run_dir, metrics), run.get("start_time", "")))
     return records, others
 
 

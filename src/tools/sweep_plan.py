@@ -8,10 +8,15 @@ four (overrides sorted, values parsed as YAML so ``lr=0.001`` on the command lin
 A spec counts as completed when some ``<results>/sacred/*/*/*/run.json`` has status COMPLETED
 and the ``config.json`` beside it agrees with the config the spec builds today
 (``utils.config.build_config``) on every key both have, except EXECUTION_KEYS. Keys only one side
-has are skipped, so adding a key to config/default.yaml does not invalidate finished runs. A spec
-whose matching record is RUNNING with a live heartbeat is being run elsewhere (another sweep, a
-manual run) and is not started again; a RUNNING record without a heartbeat for
-``utils.run_records.STALE_AFTER_S`` is DEAD (killed) and does not hold its spec back.
+has are skipped, so adding a key to config/default.yaml does not invalidate finished runs; and
+``resume`` is an execution key, so a resumed run's record counts as the run it continues.
+
+A spec is running elsewhere while another sweep holds its claim (tools/sweep_task.py), a resume
+by hand holds its run lock, or a matching RUNNING record of someone else (a run by hand) has a
+live heartbeat. The records of the spec's own token are judged by those locks alone: a
+sweep killed a second ago leaves RUNNING records with fresh heartbeats and no claim, and its
+rerun resumes them at once. A RUNNING record without a heartbeat for
+``utils.run_records.STALE_AFTER_S`` is DEAD (killed) and never holds its spec back.
 """
 from __future__ import annotations
 
@@ -25,12 +30,15 @@ from typing import Any, Iterable
 
 import yaml
 
+from tools.sweep_task import claim_dir, lock_holder, models_dir, run_token
 from utils.config import CONFIG_DIR, build_config
-from utils.run_records import record_status, utc_now
+from utils.run_records import record_status, record_token, utc_now
 
 # Keys that choose where and how a run executes, not what it computes: they are passed to the
-# run but ignored by the run key and by the completed-run match.
-EXECUTION_KEYS = frozenset({"local_results_path", "torch_threads", "use_cuda", "use_tensorboard", "save_model"})
+# run but ignored by the run key and by the completed-run match (checkpoints and resumes leave
+# a run's numbers as they are: docs/lifecycle.md).
+EXECUTION_KEYS = frozenset({"local_results_path", "torch_threads", "use_cuda", "use_tensorboard", "save_model",
+                            "save_model_interval", "keep_checkpoints", "resume"})
 
 
 class SweepError(ValueError):
@@ -166,38 +174,59 @@ def configs_agree(expected: dict[str, Any], recorded: dict[str, Any]) -> bool:
     return all(expected[k] == recorded[k] for k in shared)
 
 
-def records_with_status(results: Path, status: str) -> list[tuple[Path, dict[str, Any]]]:
-    """(run dir, recorded config) of every sacred run under ``results/sacred`` whose
-    ``record_status`` is ``status`` (COMPLETED, RUNNING for a live run, DEAD, ...)."""
+def records_with_status(results: Path, status: str) -> list[tuple[Path, dict[str, Any], str]]:
+    """(run dir, recorded config, its run's token or "") of every sacred run under ``results/sacred``
+    whose ``record_status`` is ``status`` (COMPLETED, RUNNING for a live run, DEAD, ...)."""
     records = []
     now = utc_now()
     for run_json in sorted(Path(results).glob("sacred/*/*/*/run.json")):
         try:
-            if record_status(json.loads(run_json.read_text()), now) != status:
+            run = json.loads(run_json.read_text())
+            if record_status(run, now) != status:
                 continue
             config = json.loads((run_json.parent / "config.json").read_text())
+            token = record_token(run_json.parent)
         except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError):
             continue  # a record being written, or a broken one: it matches no status
-        records.append((run_json.parent, config))
+        records.append((run_json.parent, config, token))
     return records
 
 
+def spec_token(spec: RunSpec, config: dict[str, Any]) -> str:
+    """The fixed token of ``spec``'s run (its ``config`` is the expected one)."""
+    return run_token(spec.alg, spec.env, spec.seed, config)
+
+
 def find_completed(specs: Iterable[RunSpec], configs: dict[str, dict[str, Any]], status: str = "COMPLETED") -> dict[str, Path]:
-    """``{spec.key: run dir}`` for the specs with a record of ``status`` (RUNNING: live runs
-    elsewhere); ``configs`` maps each spec key to its expected config (whose
-    ``local_results_path`` says where to look)."""
-    by_results: dict[str, list[tuple[Path, dict[str, Any]]]] = {}
+    """``{spec.key: run dir}`` for the specs with a record of ``status``; ``configs`` maps each
+    spec key to its expected config (whose ``local_results_path`` says where to look). For
+    RUNNING, only records of someone else than this spec's sweep runs count (see find_running)."""
+    by_results: dict[str, list[tuple[Path, dict[str, Any], str]]] = {}
     done = {}
     for spec in specs:
         expected = configs[spec.key]
         root = expected["local_results_path"]
         if root not in by_results:
             by_results[root] = records_with_status(Path(root), status)
-        for run_dir, recorded in by_results[root]:
-            if configs_agree(expected, recorded):
+        own = spec_token(spec, expected) if status == "RUNNING" else None
+        for run_dir, recorded, token in by_results[root]:
+            if configs_agree(expected, recorded) and (own is None or token != own):
                 done[spec.key] = run_dir
                 break
     return done
+
+
+def find_running(specs: Iterable[RunSpec], configs: dict[str, dict[str, Any]]) -> dict[str, str]:
+    """``{spec.key: why}`` for the specs being run elsewhere: their claim is held by another
+    sweep, their run lock by a resume by hand, or a live RUNNING record by someone else matches them."""
+    specs = list(specs)
+    running = {key: str(path) for key, path in find_completed(specs, configs, status="RUNNING").items()}
+    for spec in specs:
+        config = configs[spec.key]
+        holder = lock_holder(claim_dir(config, spec.key)) or lock_holder(models_dir(config, spec_token(spec, config)))
+        if holder:
+            running[spec.key] = holder
+    return running
 
 
 @dataclass
@@ -242,6 +271,12 @@ class RetryBook:
         attempt.seconds = (time.time() if now is None else now) - (attempt.started or 0.0)
         attempt.error = ""
         self.done.append(key)
+
+    def skip(self, key: str) -> None:
+        """A started spec that turned out completed or taken by another sweep: not this one's."""
+        self.running.discard(key)
+        self.attempts.pop(key)
+        self.skipped.add(key)
 
     def fail(self, key: str, error: str, retryable: bool = True) -> bool:
         """Record a failed try; True when the spec goes back to pending for another try."""

@@ -119,3 +119,21 @@ def test_dead_running_records_are_told_from_live_ones(results, capsys):
     assert "not counted: 1 RUNNING (live)" in err and "not counted: 1 FAILED" in err
     assert main(["--results", str(results), "--dead-after", "180"]) == 0
     assert "not counted: 2 RUNNING (live)" in capsys.readouterr().err
+
+
+def test_a_resumed_run_is_collected_whole(tmp_path):
+    """Killed at 350 after a checkpoint at 200, resumed twice: one curve from 100 to 500."""
+    from tools.collect import read_records
+
+    results = tmp_path / "results"
+    write_run(results, 1, "qmix", "mpe_spread", 0, [1.0, 2.0, 3.0], status="RUNNING", heartbeat="2026-01-01T00:01:00")
+    write_run(results, 2, "qmix", "mpe_spread", 1, [7.0, 7.0], status="FAILED")  # another run between
+    write_run(results, 3, "qmix", "mpe_spread", 0, [0.0, 0.0, 4.0], status="INTERRUPTED")
+    write_run(results, 4, "qmix", "mpe_spread", 0, [0.0, 0.0, 0.0, 9.0, 5.0])
+    runs = results / "sacred" / "mpe_spread" / "qmix"
+    infos = {1: {"token": "tok"}, 2: {"token": "other"}, 3: {"token": "tok", "resumed_from": f"{results}/models/tok/200"},
+             4: {"token": "tok", "resumed_from": f"{results}/models/tok/300"}}
+    for run_id, info in infos.items():
+        (runs / str(run_id) / "info.json").write_text(json.dumps(info))
+    (record,) = [r for r in read_records(results)[0] if r.config["seed"] == 0]
+    assert record.metrics["test_return_mean"] == {"steps": [100, 200, 300, 400, 500], "values": [1.0, 2.0, 4.0, 9.0, 5.0]}

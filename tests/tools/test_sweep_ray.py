@@ -3,17 +3,10 @@ import json
 
 import pytest
 
-ray = pytest.importorskip("ray")
+pytest.importorskip("ray")
 
 from sweep import main  # noqa: E402
 from test_e2e_pipeline import TINY, sacred_runs  # noqa: E402
-
-
-@pytest.fixture
-def local_ray():
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
-    yield
-    ray.shutdown()
 
 
 @pytest.mark.slow
