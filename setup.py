@@ -15,6 +15,7 @@ setup(
     install_requires=[
         "torch>=2.1",
         "numpy>=1.26",
+        "numba>=0.60",
         "pettingzoo>=1.24",
         "mpe2>=1.0",
         "gymnasium>=1.0",

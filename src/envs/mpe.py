@@ -12,7 +12,7 @@ from mpe2 import simple_spread_v3, simple_tag_v3
 from pettingzoo import ParallelEnv
 
 from envs.mpe_prey import FleePolicy, PreyPhysics
-from envs.multiagentenv import MultiAgentEnv
+from envs.multiagentenv import MultiAgentEnv, check_batch_size, check_seed
 
 # Discrete action order of mpe2's SimpleEnv._set_action: 1 -> u_x=-1, 2 -> +1, 3 -> u_y=-1, 4 -> +1.
 ACTION_NAMES = ["no-op", "left", "right", "down", "up"]
@@ -24,12 +24,8 @@ def env_seeds(seed: int | None, batch_size: int) -> list[int]:
     The seed of env b does not depend on ``batch_size``, so env b behaves as in any other batch
     size. ``seed=None`` draws fresh entropy once and derives all B seeds from it.
     """
-    if seed is None:
-        entropy = np.random.SeedSequence().entropy
-    elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and seed >= 0:
-        entropy = int(seed)
-    else:
-        raise ValueError(f"seed must be a non-negative int or None, got {seed!r}")
+    seed = check_seed(seed)
+    entropy = np.random.SeedSequence().entropy if seed is None else seed
     return [
         int(np.random.SeedSequence(entropy, spawn_key=(b,)).generate_state(1, np.uint64)[0])
         for b in range(batch_size)
@@ -66,7 +62,7 @@ class _MPEBatchEnv(MultiAgentEnv):
         make_env: Callable[[], ParallelEnv],
         n_learners: int,
     ) -> None:
-        self.batch_size = _check_int("batch_size", batch_size, 1)
+        self.batch_size = check_batch_size(batch_size)
         self.episode_limit = max_cycles
         self.envs: list[ParallelEnv] = [make_env() for _ in range(self.batch_size)]
         names = list(self.envs[0].possible_agents)

@@ -7,6 +7,23 @@ from typing import Any
 import numpy as np
 
 
+def check_batch_size(batch_size: Any) -> int:
+    """``batch_size`` as an int; ValueError naming the value unless it is an int >= 1 (not a bool)."""
+    if isinstance(batch_size, bool) or not isinstance(batch_size, (int, np.integer)) or batch_size < 1:
+        raise ValueError(f"batch_size must be an int >= 1, got {batch_size!r}")
+    return int(batch_size)
+
+
+def check_seed(seed: Any) -> int | None:
+    """``seed`` as an int or None; ValueError naming the value unless it is a non-negative int
+    (not a bool) or None."""
+    if seed is None:
+        return None
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be a non-negative int or None, got {seed!r}")
+    return int(seed)
+
+
 class MultiAgentEnv(ABC):
     """B independent episodes of one cooperative task, stepped in lock-step, spoken in arrays.
 
@@ -72,7 +89,8 @@ class MultiAgentEnv(ABC):
         if not np.issubdtype(actions.dtype, np.integer):
             if not np.issubdtype(actions.dtype, np.floating) or not np.all(actions == np.round(actions)):
                 raise ValueError(f"actions must be integers, got dtype {actions.dtype}")
-        actions = actions.astype(np.int64)
+        # the range is tested on the given values: a cast first would turn uint64 or inf
+        # actions into negative int64s and report those instead
         out_of_range = active[:, None] & ((actions < 0) | (actions >= self.n_actions))
         if out_of_range.any():
             env, agent = np.argwhere(out_of_range)[0]
@@ -80,6 +98,7 @@ class MultiAgentEnv(ABC):
                 f"env {env}, agent {agent}: action {actions[env, agent]} is out of range "
                 f"[0, {self.n_actions})"
             )
+        actions = np.where(active[:, None], actions, 0).astype(np.int64)
         avail = self.get_avail_actions()
         taken = np.take_along_axis(avail, actions.clip(0, self.n_actions - 1)[..., None], axis=-1)[..., 0]
         unavailable = active[:, None] & (taken == 0)

@@ -306,3 +306,26 @@ def test_configs_build_through_the_registry(name, cls):
     assert isinstance(env, cls)
     assert env.get_env_info()["episode_limit"] == config["env_args"]["max_cycles"] == 25
     assert (config["t_max"], config["buffer_size"], config["rnn_hidden_dim"]) == (2050000, 5000, 64)
+
+
+@pytest.mark.parametrize("bad", [2.7, "3", True, 0, None])
+def test_bad_batch_size_types_are_rejected_naming_the_value(bad):
+    with pytest.raises(ValueError, match=f"batch_size must be an int >= 1, got {bad!r}"):
+        MPESpreadEnv(batch_size=bad)
+
+
+@pytest.mark.parametrize("bad", [2.7, "3", True, -1])
+def test_bad_seed_types_are_rejected_naming_the_value(bad):
+    with pytest.raises(ValueError, match=f"seed must be a non-negative int or None, got {bad!r}"):
+        MPESpreadEnv(batch_size=1).reset(seed=bad)
+
+
+@pytest.mark.parametrize(("value", "shown"), [(np.uint64(2**64 - 1), "18446744073709551615"), (np.inf, "inf"),
+                                              (-np.inf, "-inf"), (9.0, "9.0")])
+def test_bad_action_values_are_reported_as_given(value, shown):
+    env = MPESpreadEnv(batch_size=2)
+    env.reset(seed=0)
+    actions = np.zeros((2, 3), dtype=np.asarray(value).dtype)
+    actions[1, 2] = value
+    with pytest.raises(ValueError, match=rf"env 1, agent 2: action {shown} is out of range \[0, 5\)"):
+        env.step(actions)

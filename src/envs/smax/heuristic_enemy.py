@@ -1,11 +1,15 @@
-"""The scripted SMAX unit policy (JaxMARL ``create_heuristic_policy``), batched over envs and units."""
+"""The scripted SMAX unit policy (JaxMARL ``create_heuristic_policy``), batched over envs and units.
+
+The rules live in the compiled ``envs.smax.heuristic_kernel``; the random draws are made here.
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
 
-from envs.smax.observations import N_MOVE_ACTIONS, N_OWN_FEATURES, N_UNIT_FEATURES
+from envs.smax.heuristic_kernel import heuristic_batch
+from envs.smax.observations import N_UNIT_FEATURES
 from envs.smax.streams import RNG, uniform
 from envs.smax.world import SMAXWorld
 
@@ -42,15 +46,14 @@ class HeuristicPolicy:
         self.team_size = world.num_allies if team == 0 else world.num_enemies
         self.num_opponents = world.num_enemies if team == 0 else world.num_allies
         self.obs_dim = world.obs_dim
-        first = (self.team_size - 1) * N_UNIT_FEATURES
-        self._opponent_slots = slice(first, first + self.num_opponents * N_UNIT_FEATURES)
+        self._first_slot = (self.team_size - 1) * N_UNIT_FEATURES
         self._map_size = np.asarray([world.map_width, world.map_height], dtype=np.float32)
         self._diagonal = np.float32(np.linalg.norm(self._map_size))
         self._attack_range = world.unit_type_attack_ranges
         self._sight_range = world.unit_type_sight_ranges
-        self._zero = np.float32(0.0)
-        self._directions = np.asarray([[0.0, 1.0, 0.0, -1.0], [1.0, 0.0, -1.0, 0.0]], dtype=np.float32)
-        self._rows_cache: dict[int, np.ndarray] = {}
+        # heuristic_kernel's arguments after num_opponents (env_kernels.env_step_batch's heuristic tuple)
+        self.kernel_constants = (self._first_slot, self._sight_range, self._attack_range, self._map_size,
+                                 self._diagonal, attack_mode == "random", self.shoot)
 
     def initial_state(self, batch_size: int) -> HeuristicPolicyState:
         """No default target yet (zeros) and no last target (-1), for every env and unit."""
@@ -63,66 +66,30 @@ class HeuristicPolicy:
                  rng: RNG) -> tuple[np.ndarray, HeuristicPolicyState]:
         """obs: [B, n_team, obs_dim] -> (actions [B, n_team] int64, next policy state).
 
-        Draws one ``[B, 2, n_team, n_opponents]`` block: row 0 picks the chase target, row 1
-        the random-mode attack target (drawn in both modes so the streams do not depend on it).
+        Draws one ``[B, 2, n_team, n_opponents]`` block (``draw_shape``): row 0 picks the chase
+        target, row 1 the random-mode attack target (drawn in both modes so the streams do not
+        depend on it).
         """
-        obs = np.asarray(obs, dtype=np.float32)
+        return self.act(obs, policy_state, uniform(rng, np.shape(obs)[0], self.draw_shape))
+
+    @property
+    def draw_shape(self) -> tuple[int, int, int]:
+        """The per-env shape of the uniform block one call reads."""
+        return (2, self.team_size, self.num_opponents)
+
+    def act(self, obs: np.ndarray, policy_state: HeuristicPolicyState,
+            uniforms: np.ndarray) -> tuple[np.ndarray, HeuristicPolicyState]:
+        """``__call__`` with its uniform block ``[B, *draw_shape]`` float32 in [0, 1) given."""
+        obs = np.ascontiguousarray(obs, dtype=np.float32)
         batch = obs.shape[0]
         if obs.shape[1:] != (self.team_size, self.obs_dim):
             raise ValueError(f"heuristic obs must have shape [B, {self.team_size}, {self.obs_dim}], got {obs.shape}")
         last = policy_state.last_attacked_enemy
         if last.shape != (batch, self.team_size) or policy_state.default_target.shape != (batch, self.team_size, 2):
             raise ValueError("heuristic policy state does not match the batch of observations")
-        draws = uniform(rng, batch, (2, self.team_size, self.num_opponents)) + np.float32(1.0)  # for _pick_uniform
-        rows = self._row_starts(batch)  # flat index of slot 0 of each (env, unit) row
-
-        own = obs[..., -N_OWN_FEATURES:]
-        unit_type = own[..., 4:].argmax(axis=-1)  # a dead unit's zeros read as marine
-        own_pos = own[..., 1:3] * self._map_size
-        opponents = obs[..., self._opponent_slots].reshape(batch, self.team_size, self.num_opponents, N_UNIT_FEATURES)
-        # x and y apart: loops over the opponents, not over pairs of 2 values
-        sight = self._sight_range[unit_type][..., None]
-        rx = opponents[..., 1] * sight
-        ry = opponents[..., 2] * sight
-        visible = opponents[..., 0] > self._zero
-        dist = np.sqrt(rx * rx + ry * ry)
-        shootable = visible & (dist < self._attack_range[unit_type][..., None])
-        can_shoot = np.logical_or.reduce(shootable, axis=-1)
-
-        if self.attack_mode == "closest":
-            chosen = np.where(shootable, dist, self._diagonal).argmin(axis=-1)
-        else:
-            chosen = _pick_uniform(shootable, draws[:, 1])
-        shootable_flat = shootable.reshape(-1)
-        sticky = (last != -1) & shootable_flat[rows + np.maximum(last, 0)]
-        chosen = np.where(sticky, last, chosen)
-        next_last = np.where(shootable_flat[rows + chosen], chosen, -1)
-
-        first_call = np.logical_and.reduce(policy_state.default_target == self._zero, axis=-1) & (last == -1)
-        default = np.where(first_call[..., None], self._map_size - own_pos, policy_state.default_target)
-        can_see = np.logical_or.reduce(visible, axis=-1)
-        chase = _pick_uniform(visible, draws[:, 0])
-        chase_at = rows + chase
-        chase_rel = np.empty(own_pos.shape, dtype=np.float32)
-        chase_rel[..., 0] = rx.reshape(-1)[chase_at]
-        chase_rel[..., 1] = ry.reshape(-1)[chase_at]
-        target = np.where(can_see[..., None], own_pos + chase_rel, default)
-        # dot products with N, E, S, W; the first maximum wins, so ties go N, E, S, W
-        move = np.matmul(target - own_pos, self._directions).argmax(axis=-1)
-
-        actions = np.where(can_shoot, chosen + N_MOVE_ACTIONS, move) if self.shoot else move
+        actions, default, next_last = heuristic_batch(
+            obs, np.ascontiguousarray(policy_state.default_target, dtype=np.float32),
+            np.ascontiguousarray(last, dtype=np.int64), np.ascontiguousarray(uniforms, dtype=np.float32),
+            self.num_opponents, *self.kernel_constants,
+        )
         return actions, HeuristicPolicyState(default, next_last)
-
-    def _row_starts(self, batch: int) -> np.ndarray:
-        """``[B, n_team]`` flat offsets of each unit's first opposing slot (cached per B)."""
-        rows = self._rows_cache.get(batch)
-        if rows is None:
-            rows = self._rows_cache[batch] = np.arange(batch * self.team_size).reshape(batch, self.team_size) * self.num_opponents
-        return rows
-
-
-def _pick_uniform(mask: np.ndarray, u_plus_one: np.ndarray) -> np.ndarray:
-    """Index of a uniformly chosen True entry of ``mask [B, n, K]`` given ``u + 1`` for iid
-    ``u [B, n, K]`` in [0, 1): the True entry with the largest ``u`` (0 where the row has no
-    True entry)."""
-    return (u_plus_one * mask).argmax(axis=-1)

@@ -2,20 +2,23 @@
 from __future__ import annotations
 
 import inspect
+import math
 from typing import Any
 
 import numpy as np
 
-from envs.multiagentenv import MultiAgentEnv
+from envs.multiagentenv import MultiAgentEnv, check_batch_size, check_seed
+from envs.smax.env_kernels import env_step_batch
 from envs.smax.heuristic_enemy import HeuristicPolicy, HeuristicPolicyState
-from envs.smax.observations import N_MOVE_ACTIONS, N_UNIT_FEATURES
+from envs.smax.observation_kernels import first_unavailable
+from envs.smax.observations import N_MOVE_ACTIONS
 from envs.smax.scenarios import UNIT_TYPE_NAMES
 from envs.smax.state import SMAXState
+from envs.smax.step_buffers import StepBuffers, state_fields
 from envs.smax.streams import EnvStreams
 from envs.smax.world import SMAXWorld
 
 MOVE_ACTION_NAMES = ("north", "east", "south", "west", "stop")
-STOP = 4
 _ENV_KWARGS = ("batch_size", "map_name", "reward_scale", "attack_mode", "enemy_shoots")
 _WORLD_KWARGS = tuple(p for p in inspect.signature(SMAXWorld.__init__).parameters if p not in ("self", "map_name", "scenario"))
 VALID_KWARGS = _ENV_KWARGS + _WORLD_KWARGS
@@ -42,12 +45,13 @@ class SMAXEnv(MultiAgentEnv):
         unknown = sorted(set(world_kwargs) - set(_WORLD_KWARGS))
         if unknown:
             raise TypeError(f"SMAXEnv got unknown env_args {unknown}; valid keys: {', '.join(VALID_KWARGS)}")
-        if int(batch_size) < 1:
-            raise ValueError(f"batch_size must be >= 1, got {batch_size}")
-        self.batch_size = int(batch_size)
+        self.batch_size = check_batch_size(batch_size)
         self.reward_scale = float(reward_scale)
+        self._reward_scale = np.float32(reward_scale)
         self.world = SMAXWorld(map_name, **world_kwargs)
         self.enemy_policy = HeuristicPolicy(self.world, team=1, shoot=enemy_shoots, attack_mode=attack_mode)
+        self._heuristic_draws = math.prod(self.enemy_policy.draw_shape)
+        self._world_draws = math.prod(self.world.draw_shape)
         self.n_agents = self.world.num_allies
         self.n_actions = self.world.num_ally_actions
         # done is tested on the step count before its increment: max_steps + 1 steps at most
@@ -57,17 +61,17 @@ class SMAXEnv(MultiAgentEnv):
         self._rngs: EnvStreams | None = None
         self._avail: np.ndarray | None = None
         self._obs: np.ndarray | None = None
-        self._obs_buffer: np.ndarray | None = None
+        self._world_state: np.ndarray | None = None
+        self._buffers = (StepBuffers.allocate(self.world, self.batch_size), StepBuffers.allocate(self.world, self.batch_size))
+        self._step_parity = 0
         self._won = np.zeros(self.batch_size, dtype=bool)
         self._truncated = np.zeros(self.batch_size, dtype=bool)
-        # flat index of each (env, agent) row of the [B, N, A] avail mask
-        self._avail_rows = np.arange(self.batch_size * self.n_agents).reshape(self.batch_size, self.n_agents) * self.n_actions
         self.reset()
 
     def reset(self, seed: int | None = None) -> None:
-        self._rngs = EnvStreams.from_seed(seed, self.batch_size)
+        self._rngs = EnvStreams.from_seed(check_seed(seed), self.batch_size)
         self._state = self.world.reset(self._rngs, self.batch_size)
-        self._avail = self._obs = None
+        self._avail = self._obs = self._world_state = None
         self._policy_state = self.enemy_policy.initial_state(self.batch_size)
         self._won = np.zeros(self.batch_size, dtype=bool)
         self._truncated = np.zeros(self.batch_size, dtype=bool)
@@ -75,62 +79,70 @@ class SMAXEnv(MultiAgentEnv):
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
         state = self._state
         active = ~state.done
-        ally_actions = self.check_actions(actions, active)
-        ally_actions = np.where(active[:, None], ally_actions, STOP)
-        enemy_obs = self._all_obs()[:, self.n_agents:]
-        enemy_actions, self._policy_state = self.enemy_policy(enemy_obs, self._policy_state, self._rngs)
-        joint = np.concatenate([ally_actions, enemy_actions], axis=1)
-        self._state, rewards, done = self.world.step_unchecked(state, joint, self._rngs)
-        self._avail = self._obs = None
+        ally_actions = self.check_actions(actions, active)  # also computes self._obs of this state
+        # one draw for the heuristic's block and the world's, in that order: the values each
+        # reads are those of two successive draws
+        uniforms = self._rngs.draw((self._heuristic_draws + self._world_draws,))
+        # the buffers written two steps ago: nothing outside this class holds them
+        out = self._buffers[self._step_parity]
+        self._step_parity ^= 1
+        env_step_batch(
+            state_fields(state), self._obs, ally_actions, self._policy_state.default_target,
+            self._policy_state.last_attacked_enemy, uniforms, state_fields(out.state), out.rewards,
+            out.obs, out.avail_allies, out.avail_enemies, out.world_state, out.policy_state.default_target,
+            out.policy_state.last_attacked_enemy,
+            self.world.kernel_constants, self.enemy_policy.kernel_constants, self.world.observer.kernel_constants,
+        )
+        self._state = out.next_state(state)
+        self._obs, self._avail, self._world_state = out.obs, out.avail_allies, out.world_state
+        self._policy_state = out.policy_state
+        rewards, done = out.rewards, self._state.done.copy()
         ended_now = done & active
         if np.count_nonzero(ended_now):
             self._won |= ended_now & (rewards[:, 0] >= 1.0)
             both_alive = self._state.unit_alive[:, : self.n_agents].any(axis=1) & self._state.unit_alive[:, self.n_agents:].any(axis=1)
             self._truncated |= ended_now & both_alive
-        reward = (rewards[:, 0] * self.reward_scale).astype(np.float32)
+        reward = rewards[:, 0] * self._reward_scale  # float32 times float32: a fresh float32 array
         return reward, done, {"won": self._won.copy(), "truncated": self._truncated.copy()}
 
     def check_actions(self, actions: np.ndarray, active: np.ndarray) -> np.ndarray:
-        """``MultiAgentEnv.check_actions`` with a fast path for the common all-valid case.
+        """``MultiAgentEnv.check_actions`` with a compiled test for the common all-valid case.
 
         Only when the fast test finds a problem (or an unusual dtype) does the base method run,
         so the errors and their messages are exactly the interface's.
         """
         actions_arr = np.asarray(actions)
         if actions_arr.shape == (self.batch_size, self.n_agents) and actions_arr.dtype.kind in "iu":
-            actions_int = actions_arr.astype(np.int64)
-            in_range = (actions_int >= 0) & (actions_int < self.n_actions)
-            if np.count_nonzero(in_range | ~active[:, None]) == actions_int.size:
-                avail = self.get_avail_actions().reshape(-1)
-                taken = avail[self._avail_rows + np.where(in_range, actions_int, 0)]
-                if np.count_nonzero((taken == 1) | ~active[:, None]) == actions_int.size:
-                    return actions_int
+            # values beyond int64 wrap to negatives here, fail the test and reach the base method;
+            # C-contiguous int64 actions are only read, so they need no copy (and any other layout
+            # becomes that one: one compiled signature)
+            actions_int = np.ascontiguousarray(actions_arr, dtype=np.int64)
+            if self._avail is None:
+                self._all_obs()
+            if first_unavailable(actions_int, self._avail, active) < 0:
+                return actions_int
         return super().check_actions(actions, active)
 
     def get_obs(self) -> np.ndarray:
         return self._all_obs()[:, : self.n_agents].copy()
 
     def _all_obs(self) -> np.ndarray:
-        """Observations of all N units of the current state ``[B, N, obs_dim]``, computed once:
-        the allies' part is returned by ``get_obs``, the enemies' part drives the next step."""
+        """Observations of all N units of the current state ``[B, N, obs_dim]``, computed once
+        with the avail masks: the allies' part is returned by ``get_obs``, the enemies' part
+        drives the next step."""
         if self._obs is None:
-            if self._avail is None:  # the allies' avail mask comes from the same distances
-                # the buffer is reused from state to state: _obs only leaves this class as a copy
-                if self._obs_buffer is None:
-                    n = self.world.num_units
-                    self._obs_buffer = np.empty((self.batch_size, n, n, N_UNIT_FEATURES), dtype=np.float32)
-                self._obs, self._avail, _ = self.world.observer.unit_list_and_avail(self._state, out=self._obs_buffer)
-            else:
-                self._obs = self.world.observer.unit_list(self._state)
+            self._obs, self._avail, _ = self.world.observer.observe(self._state)
         return self._obs
 
     def get_state(self) -> np.ndarray:
-        return self.world.observer.world_state(self._state)
+        if self._world_state is None:
+            self._world_state = self.world.observer.world_state(self._state)
+        return self._world_state.copy()
 
     def get_avail_actions(self) -> np.ndarray:
-        # computed once per state: check_actions and the runner both ask for it
+        # computed once per state (with the observations): check_actions and the runner both ask for it
         if self._avail is None:
-            self._all_obs()  # computes the avail mask with the observations
+            self._all_obs()
         return self._avail.copy()
 
     def get_env_info(self) -> dict[str, Any]:

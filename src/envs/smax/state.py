@@ -18,6 +18,19 @@ _SHAPES: dict[str, tuple[str, ...]] = {
     "step": ("B",),
     "done": ("B",),
 }
+# field -> the dtype the compiled kernels read
+_DTYPES: dict[str, type] = {
+    "unit_positions": np.float32,
+    "unit_alive": np.bool_,
+    "unit_teams": np.float32,
+    "unit_health": np.float32,
+    "unit_types": np.uint8,
+    "unit_weapon_cooldowns": np.float32,
+    "prev_movement_actions": np.float32,
+    "prev_attack_actions": np.int32,
+    "step": np.int32,
+    "done": np.bool_,
+}
 
 
 @dataclass
@@ -65,6 +78,12 @@ class SMAXState:
                     f"N={num_units}), got {np.shape(value)}"
                 )
         return sizes["B"]
+
+    def canonical(self) -> SMAXState:
+        """This state with every field a C-contiguous array of its documented dtype (the
+        fields already so are shared, not copied), as the compiled kernels read it."""
+        return replace(self, **{name: np.ascontiguousarray(getattr(self, name), dtype=dtype)
+                                for name, dtype in _DTYPES.items()})
 
     def copy(self) -> SMAXState:
         return replace(self, **{f.name: getattr(self, f.name).copy() for f in fields(self)})

@@ -21,14 +21,14 @@ class EnvStreams:
     so the buffer only saves calls: env b always reads generator b's stream in order.
     """
 
-    def __init__(self, generators: Sequence[np.random.Generator], chunk: int = 1024) -> None:
+    def __init__(self, generators: Sequence[np.random.Generator], chunk: int = 2048) -> None:
         self.generators = list(generators)
         self.chunk = int(chunk)
         self._buffer = np.empty((len(self.generators), 0), dtype=np.float32)
         self._pos = 0
 
     @classmethod
-    def from_seed(cls, seed: int | None, batch_size: int, chunk: int = 1024) -> EnvStreams:
+    def from_seed(cls, seed: int | None, batch_size: int, chunk: int = 2048) -> EnvStreams:
         """B streams spawned from ``numpy.random.default_rng(seed)``; stream b depends on seed and b only."""
         return cls(np.random.default_rng(seed).spawn(batch_size), chunk)
 
@@ -40,10 +40,14 @@ class EnvStreams:
         size = math.prod(shape)
         if self._pos + size > self._buffer.shape[1]:
             # refill with at least a few blocks of this size, so large blocks (big maps) do not
-            # call every generator on every draw; the values read are the same whatever the size
-            fresh = np.stack([g.random(max(self.chunk, 4 * size), dtype=np.float32) for g in self.generators])
-            self._buffer = np.concatenate([self._buffer[:, self._pos:], fresh], axis=1)
-            self._pos = 0
+            # call every generator on every draw; the values read are the same whatever the size.
+            # A new buffer each time: blocks handed out before stay valid
+            left = self._buffer.shape[1] - self._pos
+            buffer = np.empty((len(self.generators), left + max(self.chunk, 4 * size)), dtype=np.float32)
+            buffer[:, :left] = self._buffer[:, self._pos:]
+            for row, generator in zip(buffer, self.generators):
+                generator.random(dtype=np.float32, out=row[left:])
+            self._buffer, self._pos = buffer, 0
         out = self._buffer[:, self._pos : self._pos + size]
         self._pos += size
         return out.reshape((len(self.generators), *shape))

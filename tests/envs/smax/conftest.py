@@ -10,14 +10,13 @@ import pytest
 
 from envs.smax import SMAXState, SMAXWorld
 
-# CI clones the repo with shared/ beside it: repo_root/../shared/specs/
-VECTORS_PATH = Path(__file__).resolve().parents[3].parent / "shared" / "specs" / "smax_testvectors.json"
+# a copy of the spec's smax_testvectors.json (jaxmarl 0.2.0), shipped with the tests so that
+# they check the same things in every clone
+VECTORS_PATH = Path(__file__).resolve().parent / "data" / "smax_testvectors.json"
 
 
 @pytest.fixture(scope="session")
 def vectors() -> dict:
-    if not VECTORS_PATH.exists():
-        pytest.skip(f"JaxMARL test vectors not found at {VECTORS_PATH} (expected repo_root/../shared/specs/)")
     return json.loads(VECTORS_PATH.read_text())
 
 

@@ -211,3 +211,50 @@ def test_observations_stay_within_the_declared_bound(map_name):
             if done.all():
                 break
     assert 0.99 <= largest <= bound * (1 + 1 / 254)
+
+
+@pytest.mark.parametrize("bad", [2.7, "3", True, 0, None])
+def test_bad_batch_size_types_are_rejected_naming_the_value(bad):
+    with pytest.raises(ValueError, match=f"batch_size must be an int >= 1, got {bad!r}"):
+        SMAXEnv(batch_size=bad)
+
+
+@pytest.mark.parametrize("bad", [2.7, "3", True, -1])
+def test_bad_seed_types_are_rejected_naming_the_value(bad):
+    env = SMAXEnv(batch_size=1)
+    with pytest.raises(ValueError, match=f"seed must be a non-negative int or None, got {bad!r}"):
+        env.reset(bad)
+    env.reset(np.int64(3))  # numpy integers are ints
+
+
+@pytest.mark.parametrize(("value", "shown"), [(np.uint64(2**64 - 1), "18446744073709551615"), (np.inf, "inf"),
+                                              (-np.inf, "-inf"), (9.0, "9.0")])
+def test_bad_action_values_are_reported_as_given(value, shown):
+    env = SMAXEnv(batch_size=2)
+    env.reset(0)
+    actions = np.full((2, 3), STOP, dtype=np.asarray(value).dtype)
+    actions[1, 2] = value
+    with pytest.raises(ValueError, match=rf"env 1, agent 2: action {shown} is out of range \[0, 8\)"):
+        env.step(actions)
+
+
+def test_env_step_equals_the_world_and_heuristic_stepped_apart():
+    # SMAXEnv draws the heuristic's and the world's uniforms in one block: the same values
+    from envs.smax.streams import EnvStreams
+
+    env = SMAXEnv(batch_size=4, map_name="3m")
+    env.reset(5)
+    world, policy = env.world, HeuristicPolicy(env.world, team=1)
+    streams = EnvStreams.from_seed(5, 4)
+    state = world.reset(streams, 4)
+    policy_state = policy.initial_state(4)
+    rng = np.random.default_rng(0)
+    while not state.done.all():
+        allies = random_actions(env, rng)
+        env.step(allies)
+        enemies, policy_state = policy(world.get_obs(state, team=1), policy_state, streams)
+        allies = np.where(state.done[:, None], STOP, allies)
+        state, _, _ = world.step(state, np.concatenate([allies, enemies], axis=1), streams)
+        snapshot = env.get_state_snapshot()
+        for name in ("unit_positions", "unit_health", "unit_weapon_cooldowns", "unit_alive", "done"):
+            np.testing.assert_array_equal(getattr(snapshot, name), getattr(state, name), err_msg=name)

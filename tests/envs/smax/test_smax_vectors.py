@@ -1,4 +1,4 @@
-"""Every case of the JaxMARL 0.2.0 test vectors (shared/specs/smax_testvectors.json) on 3m."""
+"""Every case of the JaxMARL 0.2.0 test vectors (data/smax_testvectors.json, from the spec) on 3m."""
 from __future__ import annotations
 
 import numpy as np

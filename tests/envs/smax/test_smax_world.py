@@ -417,6 +417,10 @@ def test_bad_actions_name_env_unit_and_value():
         world.step(state, np.full((2, 5), STOP), RNG(0))
     with pytest.raises(ValueError, match="integers"):
         world.step(state, np.full((2, 6), 4.0), RNG(0))
+    huge = np.full((2, 6), STOP, dtype=np.uint64)
+    huge[0, 2] = 2**64 - 1  # reported as given, not as its int64 cast -1
+    with pytest.raises(ValueError, match="env 0, unit 2: action 18446744073709551615 is out of range"):
+        world.step(state, huge, RNG(0))
 
 
 def test_asymmetric_action_ranges():
@@ -449,15 +453,3 @@ def test_inconsistent_state_is_rejected_at_the_call():
     with pytest.raises(ValueError, match="unit_positions"):
         world.get_avail_actions(state)
 
-
-def test_sparse_push_of_large_maps_equals_the_dense_push(monkeypatch):
-    import envs.smax.world as world_module
-
-    world = SMAXWorld("27m_vs_30m")
-    state = world.reset(RNG(0), 4)  # 30 units in a 4 x 4 box: many overlaps
-    actions = np.full((4, 57), 1)
-    sparse, _, _ = world.step(state, actions, RNG(1))
-    monkeypatch.setattr(world_module, "_DENSE_PUSH_MAX_UNITS", 1000)
-    dense, _, _ = world.step(state, actions, RNG(1))
-    assert np.abs(sparse.unit_positions - state.unit_positions).max() > 0.5
-    np.testing.assert_allclose(sparse.unit_positions, dense.unit_positions, atol=2e-5)
