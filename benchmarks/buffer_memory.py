@@ -27,7 +27,7 @@ def measure(env_config: str, obs_dtype: str) -> dict:
     """One run's buffer bytes and peak RSS (call in a process of its own)."""
     from bench_support import fill_buffer
     from components.episode_buffer import storage_bytes
-    from main import check_components
+    from preflight import check_components
     from run import build_run
     from utils.config import ConfigError, build_config
     from utils.logging import Logger, get_console_logger

@@ -15,7 +15,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
-from main import seed_everything  # noqa: E402
+from utils.seeding import seed_everything  # noqa: E402
 from run import run  # noqa: E402
 from utils.config import build_config  # noqa: E402
 

@@ -15,9 +15,8 @@ import numpy as np
 import torch
 
 from components import build_replay_buffer
+from components.scheme import build_scheme
 from components.episode_buffer import ReplayBuffer
-from components.storage import observation_codec
-from components.transforms import OneHot
 from controllers import REGISTRY as mac_registry
 from learners import REGISTRY as learner_registry
 from learners.utils import NonFiniteLossError
@@ -38,24 +37,6 @@ def env_label(config: dict[str, Any]) -> str:
     """``smax_3m`` for SMAX on 3m, else the env name: the results folder of a run."""
     map_name = config["env_args"].get("map_name")
     return f"{config['env']}_{map_name}" if map_name else config["env"]
-
-
-def build_scheme(env_info: dict[str, Any], extra: dict[str, dict], obs_dtype: str = "float32") -> tuple[dict, dict, dict]:
-    """The EpisodeBatch fields every run stores (plus the controller's ``extra`` fields);
-    the replay buffer keeps observations as ``obs_dtype`` (config key ``buffer_obs_dtype``)."""
-    obs_storage = observation_codec(obs_dtype, env_info.get("obs_bound"))
-    scheme = {
-        "state": {"vshape": (env_info["state_shape"],)},
-        "obs": {"vshape": (env_info["obs_shape"],), "group": "agents", "storage": obs_storage},
-        "actions": {"vshape": (1,), "group": "agents", "dtype": torch.long},
-        "avail_actions": {"vshape": (env_info["n_actions"],), "group": "agents", "dtype": torch.uint8},
-        "reward": {"vshape": (1,)},
-        "terminated": {"vshape": (1,), "dtype": torch.uint8},
-        **extra,
-    }
-    groups = {"agents": env_info["n_agents"]}
-    preprocess = {"actions": ("actions_onehot", [OneHot(out_dim=env_info["n_actions"])])}
-    return scheme, groups, preprocess
 
 
 @dataclass

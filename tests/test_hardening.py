@@ -253,7 +253,8 @@ def test_a_read_only_results_folder_is_refused_before_training(tmp_path, capsys,
 
 
 def test_a_full_disk_under_the_whole_results_folder_never_leaves_a_cut_record(tmp_path, counting_env_cli):
-    with mounted_tmpfs(tmp_path / "results", size_kib=64) as results:
+    # room for sacred's record and its copies of the sources, not for the first checkpoint
+    with mounted_tmpfs(tmp_path / "results", size_kib=112) as results:
         assert main([*COUNTING, "t_max=100", f"local_results_path={results}"]) == 1
         assert not list(results.glob("models/*/.*.tmp"))
         records = list(results.glob("sacred/*/*/*/*.json"))

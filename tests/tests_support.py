@@ -69,7 +69,7 @@ def build_learner(info: dict, **settings):
     with ``settings`` (registry names), for an env of ``info``, logging to a RecordingLogger."""
     from controllers import REGISTRY as macs
     from learners import REGISTRY as learners
-    from run import build_scheme
+    from components.scheme import build_scheme
 
     args = make_args(**{k: info[k] for k in ("n_agents", "n_actions", "obs_shape", "state_shape")}, **settings)
     mac_cls = macs[args.mac]

@@ -28,7 +28,7 @@ class BasicMAC:
 
     # The agent kind it drives (an agent class's ``kind``; checked by controllers/compatibility.py).
     kind = "actions"
-    # Batch fields this controller writes beyond the runner's own (see run.build_scheme).
+    # Batch fields this controller writes beyond the runner's own (see components/scheme.py).
     extra_scheme: dict = {}
     # The batch field holding, per step, the option (DIOMIX) or subtask (LDSA) that executes the
     # action, read by the option analytics and replays; None for plain action controllers.

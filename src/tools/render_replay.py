@@ -39,11 +39,13 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from components.episode_buffer import EpisodeBatch  # noqa: E402
 from envs.multiagentenv import MultiAgentEnv  # noqa: E402
-from main import check_checkpoints, check_components, parse_argv, seed_everything  # noqa: E402
+from preflight import check_checkpoints, check_components  # noqa: E402
 from run import build_run, env_label, load_networks  # noqa: E402
 from tools.plot_options import option_colours  # noqa: E402
 from utils.checkpoint import CheckpointError  # noqa: E402
+from utils.cli import parse_argv  # noqa: E402
 from utils.config import ConfigError, build_config  # noqa: E402
+from utils.seeding import seed_everything  # noqa: E402
 from utils.logging import Logger, get_console_logger  # noqa: E402
 
 AGENTS_PER_LINE = 4

@@ -87,8 +87,10 @@ def verify_file(path: Path) -> None:
         raise CheckpointError(f"checkpoint file {path} is corrupt: its sha256 differs from {path.parent / MANIFEST}")
 
 
-def load_state_dicts(path: Path, modules: dict[str, torch.nn.Module]) -> dict[str, Any]:
+def load_state_dicts(path: Path, modules: dict[str, torch.nn.Module], mmap: bool = False) -> dict[str, Any]:
     """Load ``path`` and copy its state dicts into ``modules`` (by name); return all entries.
+    ``mmap`` maps the tensors' storage instead of reading it (a check that the file unpickles
+    safely costs no memory then, however large its replay buffer).
 
     Raises CheckpointError naming the path for a missing, corrupt (checksum), unreadable or
     unsafe (pickled objects beyond tensors and plain types) file, and naming the module and
@@ -99,7 +101,7 @@ def load_state_dicts(path: Path, modules: dict[str, torch.nn.Module]) -> dict[st
         raise CheckpointError(f"checkpoint file not found: {path}")
     verify_file(path)
     try:
-        states = torch.load(path, map_location="cpu", weights_only=True)
+        states = torch.load(path, map_location="cpu", weights_only=True, mmap=mmap)
     except pickle.UnpicklingError as err:
         raise CheckpointError(f"refused checkpoint {path}: it holds pickled objects other than tensors and plain "
                               f"types, which could run code; it was not loaded ({str(err).splitlines()[0]})") from None

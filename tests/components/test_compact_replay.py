@@ -4,7 +4,8 @@ import pytest
 import torch
 
 from components.episode_buffer import ReplayBuffer
-from run import build_run, build_scheme
+from components.scheme import build_scheme
+from run import build_run
 from utils.config import build_config
 from utils.logging import Logger, get_console_logger
 

@@ -1,7 +1,7 @@
 import torch
 
 from controllers.basic_controller import BasicMAC
-from run import build_scheme
+from components.scheme import build_scheme
 from tests_support import TINY_INFO, make_args, random_batch
 
 

@@ -5,7 +5,7 @@ from components.episode_buffer import ReplayBuffer
 from controllers import REGISTRY as mac_registry
 from controllers.ldsa_controller import LDSAMAC
 from envs import REGISTRY as env_registry
-from run import build_scheme
+from components.scheme import build_scheme
 from runners.episode_runner import EpisodeRunner
 from tests_support import RecordingLogger, make_args
 

@@ -5,7 +5,7 @@ import torch
 from components.episode_buffer import EpisodeBatch
 from controllers import REGISTRY
 from controllers.option_controller import OptionMAC
-from run import build_scheme
+from components.scheme import build_scheme
 from tests_support import make_args
 
 INFO = {"n_agents": 2, "n_actions": 3, "obs_shape": 4, "state_shape": 5, "episode_limit": 4}

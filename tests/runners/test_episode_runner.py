@@ -4,7 +4,7 @@ import torch
 from components.episode_buffer import ReplayBuffer
 from controllers.basic_controller import BasicMAC
 from envs import REGISTRY as env_registry
-from run import build_scheme
+from components.scheme import build_scheme
 from runners.episode_runner import EpisodeRunner
 from tests_support import RecordingLogger, make_args
 

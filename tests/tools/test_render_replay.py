@@ -6,7 +6,8 @@ import torch
 from components.episode_buffer import ReplayBuffer
 from controllers.basic_controller import BasicMAC
 from envs import REGISTRY as env_registry
-from run import build_run, build_scheme, save_run_checkpoint
+from components.scheme import build_scheme
+from run import build_run, save_run_checkpoint
 from runners.episode_runner import EpisodeRunner
 from tests_support import CountingEnv, RecordingLogger, make_args
 from tools.render_replay import FrameRecorder, main, render_replays, replay_config

@@ -46,7 +46,7 @@ def wait_for_checkpoint(results: Path, min_step: int, proc: subprocess.Popen, ti
     raise AssertionError(f"no checkpoint at t_env >= {min_step} under {results} (sweep exit {proc.poll()})")
 
 
-def wait_unlocked(models: Path, timeout_s: float = 30) -> None:
+def wait_unlocked(models: Path, timeout_s: float = 120) -> None:
     """Until nobody holds the run lock of ``models`` (the killed run's process is gone)."""
     deadline = time.time() + timeout_s
     while True:

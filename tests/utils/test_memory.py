@@ -44,7 +44,7 @@ def test_cgroup_v1_limit_and_unlimited(tmp_path):
 
 def test_a_12_gib_buffer_is_refused_in_a_1_2_gb_cgroup(tmp_path, monkeypatch):
     import utils.memory
-    from main import check_components
+    from preflight import check_components
     from utils.config import ConfigError, build_config
 
     proc = fake_proc(tmp_path, "0::/job\n")

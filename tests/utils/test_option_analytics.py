@@ -7,7 +7,7 @@ import torch
 
 from components.episode_buffer import EpisodeBatch
 from controllers.option_controller import OptionMAC
-from run import build_scheme
+from components.scheme import build_scheme
 from utils.option_analytics import action_names, batch_option_stats, option_stats, write_action_names, write_trace
 
 # 1 episode of 5 filled steps (+1 padding), 2 agents, 3 options, 2 actions
