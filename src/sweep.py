@@ -89,9 +89,8 @@ def build_grid(args: argparse.Namespace, overrides: list[str]) -> Grid:
 
 
 def with_execution_defaults(spec: RunSpec, cpus_per_run: float) -> RunSpec:
-    """Give a run as many torch threads as it reserves CPUs (the default of 2 threads would
-    oversubscribe cores shared by several runs), SAVE_INTERVAL and KEEP_CHECKPOINTS, unless the
-    sweep says otherwise."""
+    """Give a run as many torch threads as it reserves CPUs (more would oversubscribe cores shared
+    by several runs), SAVE_INTERVAL and KEEP_CHECKPOINTS, unless the sweep says otherwise."""
     defaults = {"torch_threads": max(1, int(cpus_per_run)), "save_model_interval": SAVE_INTERVAL,
                 "keep_checkpoints": KEEP_CHECKPOINTS}
     overrides = {**defaults, **dict(spec.overrides)}

@@ -126,3 +126,12 @@ def random_batch(scheme, groups, preprocess, seed: int = 0, lengths=(3, 2), opti
                 step["options"] = rng.integers(0, 3, size=(n, 2))
             batch.update(step, ts=t)
     return batch
+
+
+def assert_same_networks(learner, other) -> None:
+    """Every tensor of every module of two learners is equal (a checkpoint round trip)."""
+    import torch
+
+    for name, module in learner.modules().items():
+        for key, value in module.state_dict().items():
+            assert torch.equal(value, other.modules()[name].state_dict()[key]), (name, key)

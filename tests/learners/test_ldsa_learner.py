@@ -7,7 +7,7 @@ import torch
 
 from components.episode_buffer import EpisodeBatch
 from learners.ldsa_learner import selection_stability, subtask_diversity
-from tests_support import TINY_INFO, build_learner, random_batch
+from tests_support import TINY_INFO, assert_same_networks, build_learner, random_batch
 
 INFO = TINY_INFO
 
@@ -131,7 +131,5 @@ def test_loss_falls_and_checkpoint_round_trip(tmp_path):
     learner.save_models(tmp_path)
     fresh, *_ = make_learner()
     fresh.load_models(tmp_path)
-    for name, module in learner.modules().items():
-        for k, v in module.state_dict().items():
-            assert torch.equal(v, fresh.modules()[name].state_dict()[k]), (name, k)
+    assert_same_networks(learner, fresh)
     assert fresh.n_updates == 100

@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from components.episode_buffer import EpisodeBatch
-from tests_support import TINY_INFO, build_learner, random_batch
+from tests_support import TINY_INFO, assert_same_networks, build_learner, random_batch
 
 INFO = TINY_INFO
 
@@ -120,9 +120,7 @@ def test_checkpoint_round_trip_and_shape_mismatch(tmp_path):
     learner.save_models(tmp_path)
     fresh, *_ = make_learner()
     fresh.load_models(tmp_path)
-    for name, module in learner.modules().items():
-        for k, v in module.state_dict().items():
-            assert torch.equal(v, fresh.modules()[name].state_dict()[k]), (name, k)
+    assert_same_networks(learner, fresh)
     assert fresh.n_updates == 1
     assert fresh.optimiser.state_dict()["state"].keys() == learner.optimiser.state_dict()["state"].keys()
     wider, *_ = make_learner(rnn_hidden_dim=32)
