@@ -276,19 +276,22 @@ def sequential_iteration(state: Run, timers: dict[str, float]) -> None:
 
 
 def overlapped_iteration(state: Run, timers: dict[str, float]) -> None:
-    """Make the updates due for the previous rollouts in a second thread while the runner collects
-    the next rollout with the weights of the iteration start (so each rollout lags the learner by
-    one rollout's updates). The hand-over points are fixed (start: weights to the acting copy;
-    join: the rollout into the buffer), and the two sides share no RNG, buffer or weights in
-    between, so a seed gives one result. torch and the numba env kernels release the GIL."""
-    runner = state.runner
+    """Make the updates due for the previous phase's rollouts in a second thread while the runner
+    collects the next ``train_every`` env steps (one training phase) with the weights of the
+    iteration start, so each phase acts with the weights of one phase's updates earlier. The
+    hand-over points are fixed (start: weights to the acting copy; join: the rollouts into the
+    buffer), and the two sides share no RNG, buffer or weights in between, so a seed gives one
+    result. torch and the numba env kernels release the GIL."""
+    args, runner = state.args, state.runner
     sync_acting(state)
     worker = BackgroundCall(train_updates, state, runner.t_env, runner.episode)
-    tick, t_before = time.time(), runner.t_env
-    batch = runner.run(test_mode=False)
+    tick, t_before, batches = time.time(), runner.t_env, []
+    while runner.t_env - t_before < args.train_every and runner.t_env < args.t_max:
+        batches.append(runner.run(test_mode=False))
     timers["collect"] += time.time() - tick
     timers["train"] += worker.join()
-    state.buffer.insert_episode_batch(batch)
+    for batch in batches:
+        state.buffer.insert_episode_batch(batch)
     state.loop.steps_to_train += runner.t_env - t_before
 
 
