@@ -9,13 +9,9 @@ from __future__ import annotations
 import json
 import os
 import sys
-import warnings
 from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
-
-# sacred 0.8.7 imports pkg_resources, whose deprecation warning would be the first line of every run
-warnings.filterwarnings("ignore", message="pkg_resources is deprecated", category=UserWarning)
 
 from preflight import check_checkpoints, check_components, check_writable
 from utils.checkpoint import CheckpointError, find_checkpoint

@@ -1,0 +1,6 @@
+"""Library pieces shared by the entry points, the tools and the benchmarks."""
+import warnings
+
+# sacred 0.8.7 imports pkg_resources, whose deprecation warning would be the first line of every
+# run, sweep and tool; every sacred import of this code base goes through a utils module.
+warnings.filterwarnings("ignore", message="pkg_resources is deprecated", category=UserWarning)
