@@ -98,6 +98,8 @@ def test_a_sigkilled_sweep_resumes_its_run_bit_identical(tmp_path, capsys, local
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     wait_unlocked(checkpoint.parent)  # the run died with its sweep: no orphan trains on
+    for claim in (results / "sweep_logs" / "claims").iterdir():
+        wait_unlocked(claim)  # and its Ray worker, which held the claim, is gone too
     killed = json.loads(next(results.glob("sacred/*/*/1/run.json")).read_text())
     assert killed["status"] == "RUNNING"  # fresh heartbeat, yet the rerun must not take it as live
 
