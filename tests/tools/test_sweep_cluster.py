@@ -68,7 +68,7 @@ def lose_node_mid_run(cluster, doomed, results: Path, sweep: subprocess.Popen) -
         runs = records(results)
         finished = [d for d, r in runs if r["status"] == "COMPLETED"]
         running = [r["host"]["ENV"][TOKEN_VAR] for _, r in runs if r["status"] == "RUNNING"]
-        if finished and running and any(results.glob(f"models/{running[0]}/*/checksums.sha256")):
+        if finished and running and any(results.glob(f"models/{running[0]}/[0-9]*/checksums.sha256")):
             replacement = cluster.add_node(num_cpus=1, node_ip_address=LOOPBACK)
             cluster.remove_node(doomed, allow_graceful=False)
             return finished, replacement

@@ -36,10 +36,11 @@ def start_sweep(results: Path, seeds: str = "5", out=subprocess.DEVNULL) -> subp
 
 
 def wait_for_checkpoint(results: Path, min_step: int, proc: subprocess.Popen, timeout_s: float = 300) -> Path:
-    """The first complete checkpoint at or past ``min_step`` under ``results/models/``."""
+    """The first complete checkpoint at or past ``min_step`` under ``results/models/`` (one being
+    written is a ``.<step>.tmp`` folder until it is whole)."""
     deadline = time.time() + timeout_s
     while time.time() < deadline and proc.poll() is None:
-        for path in sorted(results.glob("models/*/*/checksums.sha256")):
+        for path in sorted(results.glob("models/*/[0-9]*/checksums.sha256")):
             if int(path.parent.name) >= min_step:
                 return path.parent
         time.sleep(0.05)
@@ -103,7 +104,7 @@ def test_a_sigkilled_sweep_resumes_its_run_bit_identical(tmp_path, capsys, local
     killed = json.loads(next(results.glob("sacred/*/*/1/run.json")).read_text())
     assert killed["status"] == "RUNNING"  # fresh heartbeat, yet the rerun must not take it as live
 
-    newest = max(int(p.parent.name) for p in checkpoint.parent.glob("*/checksums.sha256"))
+    newest = max(int(p.parent.name) for p in checkpoint.parent.glob("[0-9]*/checksums.sha256"))
     assert newest < 4000, "the run finished before the kill: nothing left to resume"
     capsys.readouterr()
     assert sweep_main(sweep_argv(results, "--dry-run")) == 0
@@ -131,7 +132,7 @@ def test_a_preempted_run_is_retried_by_resuming(tmp_path, capsys, local_ray):
         deadline = time.time() + 300
         while time.time() < deadline and not stopped:
             for lock in results.glob("models/*/.lock"):
-                if any(lock.parent.glob("*/checksums.sha256")) and (pid := lock.read_text().strip()):
+                if any(lock.parent.glob("[0-9]*/checksums.sha256")) and (pid := lock.read_text().strip()):
                     os.kill(int(pid), signal.SIGTERM)
                     stopped.append(int(pid))
                     return
