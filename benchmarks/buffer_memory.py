@@ -28,7 +28,7 @@ def measure(env_config: str, obs_dtype: str) -> dict:
     from bench_support import fill_buffer
     from components.episode_buffer import storage_bytes
     from preflight import check_components
-    from run import build_run
+    from runs.builder import build_run
     from utils.config import ConfigError, build_config
     from utils.logging import Logger, get_console_logger
 

@@ -17,7 +17,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
 from bench_support import fill_buffer  # noqa: E402
-from run import build_run, load_run_checkpoint, save_run_checkpoint  # noqa: E402
+from runs.builder import build_run  # noqa: E402
+from runs.checkpoints import load_run_checkpoint, save_run_checkpoint  # noqa: E402
 from utils.config import build_config  # noqa: E402
 from utils.logging import Logger, get_console_logger  # noqa: E402
 

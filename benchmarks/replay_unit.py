@@ -21,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
 def measure(alg: str, env_config: str, unit: str, episodes: int, samples: int) -> dict:
     """Mean slots and filled transitions per sampled batch of one run's buffer."""
-    from run import build_run
+    from runs.builder import build_run
     from utils.config import build_config
     from utils.logging import Logger, get_console_logger
 

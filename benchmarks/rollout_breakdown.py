@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
 from components.episode_buffer import EpisodeBatch  # noqa: E402
 from utils.seeding import seed_everything  # noqa: E402
-from run import build_run  # noqa: E402
+from runs.builder import build_run  # noqa: E402
 from utils.config import build_config  # noqa: E402
 from utils.logging import Logger, get_console_logger  # noqa: E402
 

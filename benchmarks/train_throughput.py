@@ -15,6 +15,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
+from bench_support import grid_arguments  # noqa: E402
 from utils.seeding import seed_everything  # noqa: E402
 from run import run  # noqa: E402
 from utils.config import build_config  # noqa: E402
@@ -34,12 +35,9 @@ def measure(alg: str, env: str, hidden: int, steps: int, threads: int, extra: li
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--algs", default="qmix", help="comma-separated config/algs names")
-    parser.add_argument("--envs", default="mpe_spread", help="comma-separated config/envs names")
-    parser.add_argument("--hidden", default="64", help="comma-separated rnn_hidden_dim values")
+    grid_arguments(parser, algs="qmix", envs="mpe_spread", hidden="64")
     parser.add_argument("--steps", type=int, default=20000, help="env steps per measurement")
     parser.add_argument("--threads", type=int, default=1, help="torch threads (torch_threads)")
-    parser.add_argument("overrides", nargs="*", help="extra key=value config overrides")
     cli = parser.parse_args()
 
     rows = []

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from preflight import check_checkpoints, check_components, check_writable
+from runs.names import env_label
 from utils.checkpoint import CheckpointError, find_checkpoint
 from utils.cli import parse_argv
 from utils.config import ConfigError, build_config
@@ -78,7 +79,7 @@ def run_experiment(config: dict[str, Any]) -> int:
     from sacred import SETTINGS, Experiment
     from sacred.utils import apply_backspaces_and_linefeeds
 
-    from run import env_label, run
+    from run import run
 
     SETTINGS.CAPTURE_MODE = "sys"
     SETTINGS.HOST_INFO.CAPTURED_ENV = sorted({*SETTINGS.HOST_INFO.CAPTURED_ENV, *sweep_env.CAPTURED})

@@ -90,14 +90,14 @@ def check_checkpoints(config: dict[str, Any]) -> dict[str, Any]:
 def check_fits_model(config: dict[str, Any], path: Path) -> None:
     """Load the checkpoint's networks into the networks this config builds (names the file of
     an unreadable checkpoint, the tensor of a mismatched one)."""
-    from run import build_run
+    from runs.builder import build_run
     from utils.logging import Logger, get_console_logger
 
-    state = build_run(config, Logger(get_console_logger()), "checkpoint_check")
+    job = build_run(config, Logger(get_console_logger()), "checkpoint_check")
     try:
-        state.learner.load_models(path)
+        job.learner.load_models(path)
     finally:
-        state.runner.close_env()
+        job.runner.close_env()
 
 
 def check_writable(config: dict[str, Any]) -> None:

@@ -120,7 +120,7 @@ def test_compact_observations_fit_where_float32_does_not_and_need_a_bounded_env(
 def test_runs_of_one_config_started_together_get_their_own_directories(tmp_path):
     from types import SimpleNamespace
 
-    from run import run_token
+    from runs.names import run_token
 
     config = {"name": "qmix", "env": "mpe_spread", "env_args": {}, "seed": 0}
     assert run_token(config, SimpleNamespace(_id=5)).endswith("_r5")

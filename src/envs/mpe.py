@@ -12,7 +12,7 @@ from mpe2 import simple_spread_v3, simple_tag_v3
 from pettingzoo import ParallelEnv
 
 from envs.mpe_prey import FleePolicy, PreyPhysics
-from envs.multiagentenv import MultiAgentEnv, check_batch_size, check_seed
+from envs.multiagentenv import MultiAgentEnv, check_batch_size, check_seed, reject_unknown_env_args
 
 # Discrete action order of mpe2's SimpleEnv._set_action: 1 -> u_x=-1, 2 -> +1, 3 -> u_y=-1, 4 -> +1.
 ACTION_NAMES = ["no-op", "left", "right", "down", "up"]
@@ -36,11 +36,6 @@ def _check_int(name: str, value: Any, minimum: int) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
         raise ValueError(f"{name} must be an int >= {minimum}, got {value!r}")
     return int(value)
-
-
-def _reject_unknown(cls_name: str, unknown: dict[str, Any], valid: list[str]) -> None:
-    if unknown:
-        raise TypeError(f"{cls_name}: unknown env_args {sorted(unknown)}; valid keys are {valid}")
 
 
 class _MPEBatchEnv(MultiAgentEnv):
@@ -115,16 +110,12 @@ class _MPEBatchEnv(MultiAgentEnv):
         available here, so the fast path accepts exactly what ``check_actions`` would.
         """
         actions = np.asarray(actions)
-        shape_ok = actions.shape == (self.batch_size, self.n_agents)
-        if shape_ok and actions.dtype.kind in "iu" and self._running == self.batch_size:
+        if (actions.shape == (self.batch_size, self.n_agents) and actions.dtype.kind in "iu"
+                and self._running == self.batch_size):
             rows = actions.tolist()
             if min(map(min, rows)) >= 0 and max(map(max, rows)) < self.n_actions:
                 return rows
-        active = ~self._ended
-        if shape_ok and self._running < self.batch_size:
-            # Rows of ended envs are ignored, so they must not fail validation either.
-            actions = np.where(active[:, None], actions, 0)
-        return self.check_actions(actions, active).tolist()
+        return self.check_actions(actions, ~self._ended).tolist()
 
     def _require_reset(self) -> None:
         if not self._was_reset:
@@ -236,7 +227,7 @@ class MPESpreadEnv(_MPEBatchEnv):
         max_cycles: int = 25,
         **unknown: Any,
     ) -> None:
-        _reject_unknown(type(self).__name__, unknown, ["n_agents", "local_ratio", "max_cycles"])
+        reject_unknown_env_args(type(self).__name__, unknown, ["n_agents", "local_ratio", "max_cycles"])
         n_agents = _check_int("n_agents", n_agents, 1)
         max_cycles = _check_int("max_cycles", max_cycles, 1)
         if not 0.0 <= float(local_ratio) <= 1.0:
@@ -271,7 +262,7 @@ class MPETagEnv(_MPEBatchEnv):
         max_cycles: int = 25,
         **unknown: Any,
     ) -> None:
-        _reject_unknown(type(self).__name__, unknown, ["n_agents", "n_obstacles", "max_cycles"])
+        reject_unknown_env_args(type(self).__name__, unknown, ["n_agents", "n_obstacles", "max_cycles"])
         n_agents = _check_int("n_agents", n_agents, 1)
         n_obstacles = _check_int("n_obstacles", n_obstacles, 0)
         max_cycles = _check_int("max_cycles", max_cycles, 1)

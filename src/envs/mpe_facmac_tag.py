@@ -18,8 +18,9 @@ from mpe2.simple_tag.simple_tag import ExtendedAgent, ExtendedWorld, Scenario
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_wrapper_fn
 
-from envs.mpe import _check_int, _MPEBatchEnv, _reject_unknown
+from envs.mpe import _check_int, _MPEBatchEnv
 from envs.mpe_facmac_prey import VARIANTS, prey_force
+from envs.multiagentenv import reject_unknown_env_args
 
 N_PREDATORS, N_LANDMARKS = 3, 2
 # Own velocity and position, landmarks, the 3 other agents, the prey's velocity.
@@ -135,7 +136,7 @@ class MPEFacmacTagEnv(_MPEBatchEnv):
         max_cycles: int = 25,
         **unknown: Any,
     ) -> None:
-        _reject_unknown(type(self).__name__, unknown, ["variant", "view_radius", "max_cycles"])
+        reject_unknown_env_args(type(self).__name__, unknown, ["variant", "view_radius", "max_cycles"])
         if variant not in VARIANTS:
             raise ValueError(f"variant must be one of {list(VARIANTS)}, got {variant!r}")
         if isinstance(view_radius, bool) or not isinstance(view_radius, (int, float)) or not view_radius > 0:

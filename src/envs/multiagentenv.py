@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import Any
+from typing import Any, Iterable, Sequence
 
 import numpy as np
 
@@ -22,6 +22,45 @@ def check_seed(seed: Any) -> int | None:
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be a non-negative int or None, got {seed!r}")
     return int(seed)
+
+
+def reject_unknown_env_args(env: str, given: Iterable[str], valid: Sequence[str]) -> None:
+    """TypeError naming ``env`` (its class), each key of ``given`` that is not in ``valid`` and
+    the valid keys: the one way every env refuses env_args it does not take."""
+    unknown = sorted(set(given) - set(valid))
+    if unknown:
+        raise TypeError(f"{env}: unknown env_args {unknown}; valid keys are {list(valid)}")
+
+
+def check_action_values(actions: Any, shape: tuple[int, int], n_actions: int | np.ndarray,
+                        active: np.ndarray | None = None, unit: str = "agent",
+                        integral_floats: bool = True) -> np.ndarray:
+    """``actions`` (envs, units) as an int64 array, after checking its shape and that each action
+    of an ``active [B]`` env (default: every env) is an integer in ``[0, n_actions)``
+    (``n_actions``: one bound, or one per unit); the actions of other envs become 0 and are not
+    checked. ValueError naming the env, the unit and the action of the first one that fails.
+    Integral floats (``2.0``) count as integers unless ``integral_floats`` is False.
+    """
+    actions = np.asarray(actions)
+    if actions.shape != shape:
+        raise ValueError(f"actions must have shape {shape} (envs, {unit}s), got {actions.shape}")
+    if not np.issubdtype(actions.dtype, np.integer):
+        checked = actions if active is None else actions[active]
+        floats_ok = integral_floats and np.issubdtype(actions.dtype, np.floating)
+        if not floats_ok or not np.all(checked == np.round(checked)):
+            raise ValueError(f"actions must be integers, got dtype {actions.dtype}")
+    # the range is tested on the given values: a cast first would turn uint64 or inf
+    # actions into negative int64s and report those instead
+    out_of_range = (actions < 0) | (actions >= n_actions)
+    if active is not None:
+        out_of_range &= active[:, None]
+    if out_of_range.any():
+        env, agent = np.argwhere(out_of_range)[0]
+        bound = np.broadcast_to(n_actions, shape[1:])[agent]
+        raise ValueError(f"env {env}, {unit} {agent}: action {actions[env, agent]} is out of range [0, {bound})")
+    if active is not None:
+        actions = np.where(active[:, None], actions, 0)
+    return actions.astype(np.int64)
 
 
 class MultiAgentEnv(ABC):
@@ -82,25 +121,9 @@ class MultiAgentEnv(ABC):
 
         Returns the actions as an int64 array. Raises ValueError naming env, agent, action.
         """
-        actions = np.asarray(actions)
-        expected = (self.batch_size, self.n_agents)
-        if actions.shape != expected:
-            raise ValueError(f"actions must have shape {expected} (envs, agents), got {actions.shape}")
-        if not np.issubdtype(actions.dtype, np.integer):
-            if not np.issubdtype(actions.dtype, np.floating) or not np.all(actions == np.round(actions)):
-                raise ValueError(f"actions must be integers, got dtype {actions.dtype}")
-        # the range is tested on the given values: a cast first would turn uint64 or inf
-        # actions into negative int64s and report those instead
-        out_of_range = active[:, None] & ((actions < 0) | (actions >= self.n_actions))
-        if out_of_range.any():
-            env, agent = np.argwhere(out_of_range)[0]
-            raise ValueError(
-                f"env {env}, agent {agent}: action {actions[env, agent]} is out of range "
-                f"[0, {self.n_actions})"
-            )
-        actions = np.where(active[:, None], actions, 0).astype(np.int64)
+        actions = check_action_values(actions, (self.batch_size, self.n_agents), self.n_actions, active)
         avail = self.get_avail_actions()
-        taken = np.take_along_axis(avail, actions.clip(0, self.n_actions - 1)[..., None], axis=-1)[..., 0]
+        taken = np.take_along_axis(avail, actions[..., None], axis=-1)[..., 0]
         unavailable = active[:, None] & (taken == 0)
         if unavailable.any():
             env, agent = np.argwhere(unavailable)[0]

@@ -40,7 +40,9 @@ from matplotlib.figure import Figure  # noqa: E402
 from components.episode_buffer import EpisodeBatch  # noqa: E402
 from envs.multiagentenv import MultiAgentEnv  # noqa: E402
 from preflight import check_checkpoints, check_components  # noqa: E402
-from run import build_run, env_label, load_networks  # noqa: E402
+from runs.builder import build_run  # noqa: E402
+from runs.checkpoints import load_networks  # noqa: E402
+from runs.names import env_label  # noqa: E402
 from tools.plot_options import option_colours  # noqa: E402
 from utils.checkpoint import CheckpointError  # noqa: E402
 from utils.cli import parse_argv  # noqa: E402
@@ -157,13 +159,13 @@ def render_replays(config: dict[str, Any], out: Path | None = None, fps: float =
     console = get_console_logger()
     torch.set_num_threads(config["torch_threads"])
     seed_everything(config["seed"])
-    state = build_run(config, Logger(console), token="replay")
-    runner = state.runner
+    job = build_run(config, Logger(console), token="replay")
+    runner = job.runner
     try:
         if not callable(getattr(runner.test_env, "render", None)):
             raise ConfigError(f"env '{config['env']}' cannot draw frames (it has no render(index))")
         if config["checkpoint_path"]:
-            path = load_networks(state, config["checkpoint_path"], config["load_step"])
+            path = load_networks(job, config["checkpoint_path"], config["load_step"])
             token, t_env = path.parent.name, int(path.name)
         else:
             console.info("no checkpoint_path: replaying untrained networks")

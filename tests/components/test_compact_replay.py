@@ -5,7 +5,7 @@ import torch
 
 from components.episode_buffer import ReplayBuffer
 from components.scheme import build_scheme
-from run import build_run
+from runs.builder import build_run
 from utils.config import build_config
 from utils.logging import Logger, get_console_logger
 
@@ -19,16 +19,16 @@ def collected(tmp_path_factory):
                                                  "buffer_unit=episode", "mixer_init_scale=1.0",
                                                  "use_tensorboard=False",
                                                  f"local_results_path={tmp_path_factory.mktemp('results')}"])
-    state = build_run(config, Logger(get_console_logger()), "compact")
-    episodes = [state.runner.run(test_mode=False) for _ in range(2)]
-    yield state, episodes
-    state.runner.close_env()
+    job = build_run(config, Logger(get_console_logger()), "compact")
+    episodes = [job.runner.run(test_mode=False) for _ in range(2)]
+    yield job, episodes
+    job.runner.close_env()
 
 
 def test_uint8_observations_change_the_losses_by_under_one_percent(collected):
-    state, episodes = collected
-    env_info = state.runner.get_env_info()
-    extra = type(state.learner.mac).extra_scheme
+    job, episodes = collected
+    env_info = job.runner.get_env_info()
+    extra = type(job.learner.mac).extra_scheme
     buffers = {}
     for dtype in ("float32", "uint8"):
         scheme, groups, preprocess = build_scheme(env_info, extra, dtype)
@@ -41,7 +41,7 @@ def test_uint8_observations_change_the_losses_by_under_one_percent(collected):
     assert float((compact["obs"] - exact["obs"]).abs().max()) <= 1 / 254 + 1e-6
     for field in ("state", "actions", "options", "avail_actions", "reward", "terminated", "filled"):
         assert torch.equal(compact[field], exact[field]), field
-    learner = state.learner
+    learner = job.learner
     with torch.no_grad():
         terms_exact, _ = learner.compute_losses(exact)
         terms_compact, _ = learner.compute_losses(compact)

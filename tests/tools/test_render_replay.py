@@ -7,7 +7,8 @@ from components.episode_buffer import ReplayBuffer
 from controllers.basic_controller import BasicMAC
 from envs import REGISTRY as env_registry
 from components.scheme import build_scheme
-from run import build_run, save_run_checkpoint
+from runs.builder import build_run
+from runs.checkpoints import save_run_checkpoint
 from runners.episode_runner import EpisodeRunner
 from tests_support import CountingEnv, RecordingLogger, make_args
 from tools.render_replay import FrameRecorder, main, render_replays, replay_config
@@ -39,10 +40,10 @@ def test_smax_replays_with_options(tmp_path):
 def test_cli_replays_a_saved_checkpoint_into_results(tmp_path, capsys):
     overrides = TINY + ["env_args.max_steps=3", f"local_results_path={tmp_path}"]
     config = replay_config("qmix", "smax_3m", overrides, episodes=1)
-    state = build_run(config, Logger(get_console_logger()), "qmix_run")
-    state.runner.t_env = 40
-    save_run_checkpoint(state)
-    state.runner.close_env()
+    job = build_run(config, Logger(get_console_logger()), "qmix_run")
+    job.runner.t_env = 40
+    save_run_checkpoint(job)
+    job.runner.close_env()
 
     argv = ["--config=qmix", "--env-config=smax_3m", "--fps", "8", "--show-options", "with", *overrides,
             f"checkpoint_path={tmp_path / 'models' / 'qmix_run'}"]

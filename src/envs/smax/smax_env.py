@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from envs.multiagentenv import MultiAgentEnv, check_batch_size, check_seed
+from envs.multiagentenv import MultiAgentEnv, check_batch_size, check_seed, reject_unknown_env_args
 from envs.smax.env_kernels import env_step_batch
 from envs.smax.heuristic_enemy import HeuristicPolicy, HeuristicPolicyState
 from envs.smax.observation_kernels import first_unavailable
@@ -19,9 +19,8 @@ from envs.smax.streams import EnvStreams
 from envs.smax.world import SMAXWorld
 
 MOVE_ACTION_NAMES = ("north", "east", "south", "west", "stop")
-_ENV_KWARGS = ("batch_size", "map_name", "reward_scale", "attack_mode", "enemy_shoots")
 _WORLD_KWARGS = tuple(p for p in inspect.signature(SMAXWorld.__init__).parameters if p not in ("self", "map_name", "scenario"))
-VALID_KWARGS = _ENV_KWARGS + _WORLD_KWARGS
+ENV_ARGS = ("map_name", "reward_scale", "attack_mode", "enemy_shoots") + _WORLD_KWARGS
 
 
 class SMAXEnv(MultiAgentEnv):
@@ -42,9 +41,7 @@ class SMAXEnv(MultiAgentEnv):
 
     def __init__(self, batch_size: int, map_name: str = "3m", reward_scale: float = 10.0,
                  attack_mode: str = "closest", enemy_shoots: bool = True, **world_kwargs: Any) -> None:
-        unknown = sorted(set(world_kwargs) - set(_WORLD_KWARGS))
-        if unknown:
-            raise TypeError(f"SMAXEnv got unknown env_args {unknown}; valid keys: {', '.join(VALID_KWARGS)}")
+        reject_unknown_env_args(type(self).__name__, world_kwargs, ENV_ARGS)
         self.batch_size = check_batch_size(batch_size)
         self.reward_scale = float(reward_scale)
         self._reward_scale = np.float32(reward_scale)

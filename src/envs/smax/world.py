@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from envs.multiagentenv import check_action_values
 from envs.smax import world_kernels as wk
 from envs.smax.observations import N_MOVE_ACTIONS, Observer
 from envs.smax.scenarios import Scenario, map_name_to_scenario, stats_array
@@ -147,19 +148,8 @@ class SMAXWorld:
     # ------------------------------------------------------------------------------ step
     def check_actions(self, actions: np.ndarray, batch_size: int) -> np.ndarray:
         """Validate ``actions [B, N]`` (integers, 0 <= a < 5 + other team size); int64 copy."""
-        actions = np.asarray(actions)
-        if actions.shape != (batch_size, self.num_units):
-            raise ValueError(f"SMAX actions must have shape {(batch_size, self.num_units)} (envs, units), got {actions.shape}")
-        if not np.issubdtype(actions.dtype, np.integer):
-            raise ValueError(f"SMAX actions must be integers, got dtype {actions.dtype}")
-        bad = (actions < 0) | (actions >= self.num_actions_per_unit)
-        if bad.any():
-            env, unit = np.argwhere(bad)[0]
-            raise ValueError(
-                f"SMAX env {env}, unit {unit}: action {actions[env, unit]} is out of range "
-                f"[0, {self.num_actions_per_unit[unit]})"
-            )
-        return actions.astype(np.int64)
+        return check_action_values(actions, (batch_size, self.num_units), self.num_actions_per_unit, unit="unit",
+                                   integral_floats=False)
 
     def step(self, state: SMAXState, actions: np.ndarray, rng: RNG) -> tuple[SMAXState, np.ndarray, np.ndarray]:
         """One env step (8 world substeps) of every env.
