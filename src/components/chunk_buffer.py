@@ -62,7 +62,7 @@ class ChunkReplayBuffer(ReplayBuffer):
         if batch.max_seq_length > self.pending[EPISODE_START].shape[1] - self.chunk_length:
             raise ValueError(f"episodes of length {batch.max_seq_length} exceed the buffer's episode limit")
         encoded = {field: self.codecs[field].encode(field, value.to(self.device))
-                   for field, value in batch.data.items() if field != EPISODE_START}
+                   for field, value in self.stored_items(batch) if field != EPISODE_START}
         slots = batch["filled"][:, :, 0].sum(dim=1).cpu().numpy().astype(np.int64) + 1
         for b in range(self.n_streams):
             start, n = int(self.pending_length[b]), int(slots[b])

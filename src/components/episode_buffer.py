@@ -23,10 +23,16 @@ def full_scheme(scheme: dict[str, dict[str, Any]], preprocess: dict[str, tuple[s
         vshape, dtype = scheme[field]["vshape"], scheme[field].get("dtype", torch.float32)
         for transform in transforms:
             vshape, dtype = transform.infer_output_info(vshape, dtype)
-        full[new_field] = {"vshape": vshape, "dtype": dtype, "group": scheme[field].get("group"),
-                           "storage": getattr(transforms[-1], "storage", None)}
+        full[new_field] = {"vshape": vshape, "dtype": dtype, "group": scheme[field].get("group")}
     full["filled"] = {"vshape": (1,), "dtype": torch.uint8}
     return full
+
+
+def stored_scheme(scheme: dict[str, dict[str, Any]], preprocess: dict[str, tuple[str, list]]) -> dict[str, dict[str, Any]]:
+    """The fields a ReplayBuffer keeps: the full scheme less the ones the preprocess transforms
+    derive (``actions_onehot``), which are recomputed from their source when a batch is read."""
+    derived = {new_field for new_field, _ in preprocess.values()}
+    return {field: info for field, info in full_scheme(scheme, preprocess).items() if field not in derived}
 
 
 def field_shapes(scheme: dict[str, dict[str, Any]], groups: dict[str, int], batch_size: int,
@@ -44,9 +50,9 @@ def field_shapes(scheme: dict[str, dict[str, Any]], groups: dict[str, int], batc
 def storage_bytes(scheme: dict[str, dict[str, Any]], groups: dict[str, int], preprocess: dict[str, tuple[str, list]],
                   batch_size: int, max_seq_length: int) -> int:
     """Bytes that a ReplayBuffer of this scheme and size allocates (fields in their stored dtypes)."""
-    full = full_scheme(scheme, preprocess)
-    shapes = field_shapes(full, groups, batch_size, max_seq_length)
-    return sum(int(np.prod(shape)) * field_codec(full[field]).stored.itemsize for field, (shape, _) in shapes.items())
+    stored = stored_scheme(scheme, preprocess)
+    shapes = field_shapes(stored, groups, batch_size, max_seq_length)
+    return sum(int(np.prod(shape)) * field_codec(stored[field]).stored.itemsize for field, (shape, _) in shapes.items())
 
 
 class EpisodeBatch:
@@ -156,7 +162,8 @@ class ReplayBuffer(EpisodeBatch):
     """A ring buffer of ``buffer_size`` episodes with uniform sampling from its own RNG.
 
     Fields are held in their compact stored form (components/storage.py: int16 integers,
-    uint8 masks and one-hots, observations as their scheme entry's ``storage`` says);
+    uint8 masks, observations as their scheme entry's ``storage`` says); the preprocess fields
+    (``actions_onehot``) are not stored but recomputed from their source when a batch is read;
     ``sample`` and episode indexing decode to the scheme dtypes, ``buffer["field"]`` is the
     stored tensor itself.
     """
@@ -171,13 +178,14 @@ class ReplayBuffer(EpisodeBatch):
         device: str | torch.device = "cpu",
         seed: int | None = None,
     ):
-        full = full_scheme(scheme, preprocess or {})
-        self.codecs = {field: field_codec(info) for field, info in full.items()}
+        stored = stored_scheme(scheme, preprocess or {})
+        self.codecs = {field: field_codec(info) for field, info in stored.items()}
         data = {
             field: torch.zeros(shape, dtype=self.codecs[field].stored, device=device)
-            for field, (shape, _) in field_shapes(full, groups, buffer_size, max_seq_length).items()
+            for field, (shape, _) in field_shapes(stored, groups, buffer_size, max_seq_length).items()
         }
-        super().__init__(full, groups, buffer_size, max_seq_length, data=data, preprocess=preprocess, device=device)
+        super().__init__(full_scheme(scheme, preprocess or {}), groups, buffer_size, max_seq_length, data=data,
+                         preprocess=preprocess, device=device)
         self.buffer_size = buffer_size
         self.buffer_index = 0
         self.episodes_in_buffer = 0
@@ -193,7 +201,7 @@ class ReplayBuffer(EpisodeBatch):
         slots = (self.buffer_index + np.arange(n)) % self.buffer_size
         index = torch.as_tensor(slots, device=self.device)
         length = batch.max_seq_length
-        for field, value in batch.data.items():
+        for field, value in self.stored_items(batch):
             dest = self.data[field]
             dest[index, :length] = self.codecs[field].encode(field, value.to(self.device))
             if length < self.max_seq_length:
@@ -201,8 +209,25 @@ class ReplayBuffer(EpisodeBatch):
         self.buffer_index = int((self.buffer_index + n) % self.buffer_size)
         self.episodes_in_buffer = min(self.episodes_in_buffer + n, self.buffer_size)
 
+    def stored_items(self, batch: EpisodeBatch) -> list[tuple[str, torch.Tensor]]:
+        """The fields of ``batch`` this buffer keeps (not the derived ones), with their values."""
+        return [(field, value) for field, value in batch.data.items() if field in self.data]
+
     def _read(self, field: str, stored: torch.Tensor) -> torch.Tensor:
         return self.codecs[field].decode(stored)
+
+    def _episodes(self, index: slice | np.ndarray | list | torch.Tensor, length: int) -> EpisodeBatch:
+        """Decoded episodes, with the derived fields recomputed from their decoded sources at the
+        slots that hold a transition and zero elsewhere, as in the runner's batch (its sources,
+        the actions, are written only at transitions)."""
+        batch = super()._episodes(index, length)
+        for field, (new_field, transforms) in self.preprocess.items():
+            value = batch.data[field]
+            for transform in transforms:
+                value = transform.transform(value)
+            filled = batch.data["filled"].to(value.dtype)
+            batch.data[new_field] = value * filled.view(*filled.shape[:2], *[1] * (value.dim() - 2))
+        return batch
 
     def can_sample(self, batch_size: int) -> bool:
         return self.episodes_in_buffer >= batch_size
@@ -230,7 +255,10 @@ class ReplayBuffer(EpisodeBatch):
         n = state["episodes_in_buffer"]
         if n > self.buffer_size:
             raise ValueError(f"saved buffer holds {n} episodes, more than buffer_size {self.buffer_size}")
+        derived = {new_field for new_field, _ in self.preprocess.values()}
         for field, value in state["data"].items():
+            if field in derived:
+                continue  # checkpoints written before derived fields were recomputed on reading
             if field not in self.data:
                 raise KeyError(f"saved buffer field '{field}' is not in this run's scheme {sorted(self.data)}")
             if value.shape[1:] != self.data[field].shape[1:]:

@@ -1,7 +1,7 @@
 """How the replay buffer stores each batch field: compact dtypes that decode to the scheme's.
 
 A codec turns a field's tensor (scheme dtype) into its stored form on insert and back on
-sample. Integer fields are stored as int16 and one-hot or 0/1 fields as uint8, exactly;
+sample. Integer fields are stored as int16, exactly, and uint8 masks as themselves;
 observations are stored as configured by ``buffer_obs_dtype`` (float32, float16, or uint8
 quantised over the env's declared ``obs_bound``; docs/performance.md measures the memory and
 the effect on learning). Encoding checks its input, so a value that the stored form cannot
@@ -35,18 +35,6 @@ class IntegerCodec(ExactCodec):
         if value.numel() and (int(value.min()) < info.min or int(value.max()) > info.max):
             raise ValueError(f"batch field '{field}' holds values in [{int(value.min())}, {int(value.max())}], "
                              f"beyond the {self.stored} range of its replay storage")
-        return value.to(self.stored)
-
-
-class BinaryCodec(ExactCodec):
-    """A float field whose values are 0 or 1 (one-hots) stored as uint8."""
-
-    def __init__(self, decoded: torch.dtype = torch.float32):
-        super().__init__(torch.uint8, decoded)
-
-    def encode(self, field: str, value: torch.Tensor) -> torch.Tensor:
-        if not bool(((value == 0) | (value == 1)).all()):
-            raise ValueError(f"batch field '{field}' is stored as 0/1 but holds other values")
         return value.to(self.stored)
 
 

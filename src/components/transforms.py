@@ -4,15 +4,13 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from components.storage import BinaryCodec
-
 
 class OneHot:
-    """Integer indices ``[..., 1]`` -> one-hot floats ``[..., out_dim]`` (replay storage: uint8)."""
+    """Integer indices ``[..., 1]`` -> one-hot floats ``[..., out_dim]`` (a replay buffer
+    recomputes it from the stored indices instead of storing it)."""
 
     def __init__(self, out_dim: int):
         self.out_dim = out_dim
-        self.storage = BinaryCodec()
 
     def transform(self, tensor: torch.Tensor) -> torch.Tensor:
         out = torch.zeros(*tensor.shape[:-1], self.out_dim, dtype=torch.float32, device=tensor.device)

@@ -88,7 +88,7 @@ def test_buffer_stores_compactly_and_samples_decoded():
     scheme = {**SCHEME, "obs": {**SCHEME["obs"], "storage": Quantized8Codec(8.0)}}
     buffer = ReplayBuffer(scheme, GROUPS, buffer_size=4, max_seq_length=6, preprocess=PRE, seed=0)
     assert buffer["obs"].dtype == torch.uint8 and buffer["actions"].dtype == torch.int16
-    assert buffer["actions_onehot"].dtype == torch.uint8 and buffer["reward"].dtype == torch.float32
+    assert "actions_onehot" not in buffer.data and buffer["reward"].dtype == torch.float32
     batch = make_batch(2, 6, 1.0, 4)
     buffer.insert_episode_batch(batch)
     sample = buffer[0:2]
@@ -105,3 +105,29 @@ def test_buffer_stores_compactly_and_samples_decoded():
     plain = ReplayBuffer(SCHEME, GROUPS, buffer_size=4, max_seq_length=6, preprocess=PRE, seed=0)
     with pytest.raises(ValueError, match="'obs' is stored as torch.uint8, this run stores it as torch.float32"):
         plain.load_state_dict(saved)
+
+
+def test_derived_fields_are_recomputed_where_the_runner_wrote_them_and_not_stored():
+    """actions_onehot is not stored: reading a batch rebuilds it from the stored actions at the
+    transitions and leaves it zero at the final and padding slots, as the runner's batch has it."""
+    from components.episode_buffer import storage_bytes
+
+    buffer = ReplayBuffer(SCHEME, GROUPS, buffer_size=3, max_seq_length=6, preprocess=PRE, seed=0)
+    batch = make_batch(2, 5, 1.0, 3)
+    batch.update({"actions": np.full((2, 3), 2)}, ts=3)  # written at a slot without a transition
+    buffer.insert_episode_batch(batch)
+    read = buffer[0:2]
+    assert torch.equal(read["actions_onehot"][:, :5], batch["actions_onehot"] * batch["filled"][..., None])
+    assert read["actions_onehot"][:, 3:].abs().sum() == 0 and read["actions_onehot"][0, 2, 1].tolist() == [0, 0, 1, 0]
+    per_slot = {"obs": 3 * 2 * 4, "actions": 3 * 2, "reward": 4, "filled": 1}
+    assert storage_bytes(SCHEME, GROUPS, PRE, 3, 6) == 3 * 6 * sum(per_slot.values())
+
+
+def test_a_checkpoint_that_stored_the_derived_field_still_loads():
+    buffer = ReplayBuffer(SCHEME, GROUPS, buffer_size=3, max_seq_length=6, preprocess=PRE, seed=0)
+    buffer.insert_episode_batch(make_batch(2, 6, 1.0, 4))
+    state = buffer.state_dict()
+    state["data"]["actions_onehot"] = torch.zeros(2, 6, 3, 4, dtype=torch.uint8)
+    restored = ReplayBuffer(SCHEME, GROUPS, buffer_size=3, max_seq_length=6, preprocess=PRE, seed=0)
+    restored.load_state_dict(state)
+    assert torch.equal(restored[0:2]["actions_onehot"], buffer[0:2]["actions_onehot"])

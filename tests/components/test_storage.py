@@ -1,7 +1,7 @@
 import pytest
 import torch
 
-from components.storage import (BinaryCodec, ExactCodec, Float16Codec, IntegerCodec, Quantized8Codec, field_codec,
+from components.storage import (ExactCodec, Float16Codec, IntegerCodec, Quantized8Codec, field_codec,
                                 observation_codec)
 
 
@@ -39,7 +39,7 @@ def test_float16_round_trip_and_overflow():
         codec.encode("obs", torch.tensor([1e6]))
 
 
-def test_integer_and_binary_codecs_are_exact_and_refuse_what_they_cannot_hold():
+def test_the_integer_codec_is_exact_and_refuses_what_it_cannot_hold():
     actions = torch.tensor([0, 5, 32767])
     codec = IntegerCodec(torch.int16, torch.long)
     stored = codec.encode("actions", actions)
@@ -47,12 +47,6 @@ def test_integer_and_binary_codecs_are_exact_and_refuse_what_they_cannot_hold():
     assert codec.decode(stored).dtype == torch.long
     with pytest.raises(ValueError, match=r"'actions' holds values in \[0, 40000\]"):
         codec.encode("actions", torch.tensor([0, 40000]))
-    onehot = torch.tensor([[0.0, 1.0], [1.0, 0.0]])
-    binary = BinaryCodec()
-    assert binary.encode("actions_onehot", onehot).dtype == torch.uint8
-    assert torch.equal(binary.decode(binary.encode("actions_onehot", onehot)), onehot)
-    with pytest.raises(ValueError, match="'actions_onehot' is stored as 0/1"):
-        binary.encode("actions_onehot", torch.tensor([0.5]))
 
 
 def test_codec_choice_from_scheme_entries_and_config_names():
