@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import torch
 import torch.nn as nn
+import torch.nn.functional as F
 
 
 def run_gru(rnn: nn.GRU, x: torch.Tensor, hidden: torch.Tensor,
@@ -34,9 +35,23 @@ def _cell(rnn: nn.GRU, x: torch.Tensor, h: torch.Tensor) -> torch.Tensor:
 
 def _run_with_resets(rnn: nn.GRU, x: torch.Tensor, h: torch.Tensor,
                      keep: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Step through ``x [BN, T, H_in]`` from ``h [BN, H]``, zeroing h where ``keep [BN, T]`` is 0."""
+    """Step through ``x [BN, T, H_in]`` from ``h [BN, H]``, zeroing h where ``keep [BN, T]`` is 0.
+
+    ``torch.gru_cell``'s equations, with the input projections of all T steps in one matmul (as
+    nn.GRU does on the CPU) and the steps taken apart by ``unbind``: indexing ``x[:, t]`` instead
+    makes autograd allocate a zero gradient the size of the whole sequence at every step, which
+    cost more than the GRU itself (docs/performance.md, "The update").
+    """
+    gates_x = F.linear(x.transpose(0, 1), rnn.weight_ih_l0, rnn.bias_ih_l0).unbind(0)
+    keeps = keep.t().unsqueeze(-1).unbind(0)
     outs = []
-    for t in range(x.shape[1]):
-        h = _cell(rnn, x[:, t], h * keep[:, t, None])
+    for gx, k in zip(gates_x, keeps):
+        h = h * k
+        x_r, x_z, x_n = gx.chunk(3, 1)
+        h_r, h_z, h_n = F.linear(h, rnn.weight_hh_l0, rnn.bias_hh_l0).chunk(3, 1)
+        r = torch.sigmoid(x_r + h_r)
+        z = torch.sigmoid(x_z + h_z)
+        n = torch.tanh(x_n + r * h_n)
+        h = n + z * (h - n)
         outs.append(h)
     return torch.stack(outs, dim=1), h.unsqueeze(0)

@@ -49,3 +49,30 @@ def test_episode_starts_inside_a_row_restart_from_a_zero_hidden_state():
     only_first = torch.zeros(2, 5)
     only_first[:, 0] = 1
     assert torch.equal(run_gru(rnn, torch.cat([first, second], dim=1), zero, only_first)[0], carried)
+
+
+def test_a_row_with_resets_matches_gru_cell_steps_in_values_and_gradients():
+    """The reset path (input projections batched over time) against a plain loop of
+    ``torch.gru_cell`` steps from the same weights: outputs, the input's and the weights' gradients."""
+    torch.manual_seed(2)
+    rnn = nn.GRU(5, 6, batch_first=True)
+    x = torch.randn(3, 7, 5, requires_grad=True)
+    hidden = torch.randn(1, 3, 6)
+    starts = torch.zeros(3, 7)
+    starts[0, 2] = starts[1, 5] = starts[2, 0] = starts[2, 4] = 1
+    out, last = run_gru(rnn, x, hidden, starts)
+    (out * torch.arange(1.0, 8.0)[None, :, None]).sum().backward()
+    grads = [x.grad.clone(), *(p.grad.clone() for p in rnn.parameters())]
+
+    x.grad = None
+    rnn.zero_grad()
+    h, steps = hidden[0], []
+    for t in range(7):
+        h = torch.gru_cell(x[:, t], h * (1 - starts[:, t, None]), rnn.weight_ih_l0, rnn.weight_hh_l0,
+                           rnn.bias_ih_l0, rnn.bias_hh_l0)
+        steps.append(h)
+    expected = torch.stack(steps, dim=1)
+    (expected * torch.arange(1.0, 8.0)[None, :, None]).sum().backward()
+    assert torch.allclose(out, expected, atol=1e-6) and torch.allclose(last[0], expected[:, -1], atol=1e-6)
+    for got, want in zip(grads, [x.grad, *(p.grad for p in rnn.parameters())]):
+        assert torch.allclose(got, want, atol=1e-5)
