@@ -52,6 +52,6 @@ def _run_with_resets(rnn: nn.GRU, x: torch.Tensor, h: torch.Tensor,
         r = torch.sigmoid(x_r + h_r)
         z = torch.sigmoid(x_z + h_z)
         n = torch.tanh(x_n + r * h_n)
-        h = n + z * (h - n)
+        h = torch.lerp(n, h, z)  # (1 - z) n + z h, saving no (h - n) for the backward
         outs.append(h)
     return torch.stack(outs, dim=1), h.unsqueeze(0)
