@@ -103,7 +103,7 @@ def test_buffer_that_cannot_fit_is_refused_before_allocating(tmp_path, capsys, m
 def test_compact_observations_fit_where_float32_does_not_and_need_a_bounded_env(tmp_path, capsys, monkeypatch):
     import utils.memory
 
-    # 3000 episodes of smax_3m: 0.36 GiB as float32, 0.16 GiB as uint8 codes (docs/performance.md)
+    # 3000 chunk rows of smax_3m (qmix): 0.44 GiB as float32, 0.20 GiB as uint8 codes (storage_bytes)
     monkeypatch.setattr(utils.memory, "available_memory_bytes", lambda: int(0.25 * 2**30))
     results = tmp_path / "results"
     base = ["--config=qmix", "--env-config=smax_3m", "with", "buffer_size=3000", f"local_results_path={results}",
