@@ -92,7 +92,9 @@ def test_a_sweep_on_a_cluster_survives_a_lost_node(tmp_path, cluster):
             if sweep.poll() is None:
                 os.killpg(sweep.pid, signal.SIGKILL)
     out = (tmp_path / "sweep.out").read_text()
-    assert "ray task failed" in out and "-> retrying (resumes from its newest checkpoint)" in out
+    # the node's death reaches the sweep as a failed Ray task, or, when the run's process is
+    # killed before its worker, as that process's SIGKILL exit status
+    assert ("ray task failed" in out or "exit status -9" in out) and "-> retrying (resumes from its newest checkpoint)" in out
 
     runs = {int(d.name): (d, r) for d, r in records(results)}
     statuses = {i: r["status"] for i, (_, r) in runs.items()}
