@@ -12,7 +12,7 @@ from mpe2 import simple_spread_v3, simple_tag_v3
 from pettingzoo import ParallelEnv
 
 from envs.mpe_prey import FleePolicy, PreyPhysics
-from envs.multiagentenv import MultiAgentEnv, check_batch_size, check_seed, reject_unknown_env_args
+from envs.multiagentenv import MultiAgentEnv, check_batch_size, check_int, check_seed, reject_unknown_env_args
 
 # Discrete action order of mpe2's SimpleEnv._set_action: 1 -> u_x=-1, 2 -> +1, 3 -> u_y=-1, 4 -> +1.
 ACTION_NAMES = ["no-op", "left", "right", "down", "up"]
@@ -30,12 +30,6 @@ def env_seeds(seed: int | None, batch_size: int) -> list[int]:
         int(np.random.SeedSequence(entropy, spawn_key=(b,)).generate_state(1, np.uint64)[0])
         for b in range(batch_size)
     ]
-
-
-def _check_int(name: str, value: Any, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise ValueError(f"{name} must be an int >= {minimum}, got {value!r}")
-    return int(value)
 
 
 class _MPEBatchEnv(MultiAgentEnv):
@@ -228,8 +222,8 @@ class MPESpreadEnv(_MPEBatchEnv):
         **unknown: Any,
     ) -> None:
         reject_unknown_env_args(type(self).__name__, unknown, ["n_agents", "local_ratio", "max_cycles"])
-        n_agents = _check_int("n_agents", n_agents, 1)
-        max_cycles = _check_int("max_cycles", max_cycles, 1)
+        n_agents = check_int("n_agents", n_agents, 1)
+        max_cycles = check_int("max_cycles", max_cycles, 1)
         if not 0.0 <= float(local_ratio) <= 1.0:
             raise ValueError(f"local_ratio must lie in [0, 1], got {local_ratio!r}")
         self.local_ratio = float(local_ratio)
@@ -263,9 +257,9 @@ class MPETagEnv(_MPEBatchEnv):
         **unknown: Any,
     ) -> None:
         reject_unknown_env_args(type(self).__name__, unknown, ["n_agents", "n_obstacles", "max_cycles"])
-        n_agents = _check_int("n_agents", n_agents, 1)
-        n_obstacles = _check_int("n_obstacles", n_obstacles, 0)
-        max_cycles = _check_int("max_cycles", max_cycles, 1)
+        n_agents = check_int("n_agents", n_agents, 1)
+        n_obstacles = check_int("n_obstacles", n_obstacles, 0)
+        max_cycles = check_int("max_cycles", max_cycles, 1)
 
         def make() -> ParallelEnv:
             return simple_tag_v3.parallel_env(

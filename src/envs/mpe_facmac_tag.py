@@ -18,9 +18,9 @@ from mpe2.simple_tag.simple_tag import ExtendedAgent, ExtendedWorld, Scenario
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_wrapper_fn
 
-from envs.mpe import _check_int, _MPEBatchEnv
+from envs.mpe import _MPEBatchEnv
 from envs.mpe_facmac_prey import VARIANTS, prey_force
-from envs.multiagentenv import reject_unknown_env_args
+from envs.multiagentenv import check_int, reject_unknown_env_args
 
 N_PREDATORS, N_LANDMARKS = 3, 2
 # Own velocity and position, landmarks, the 3 other agents, the prey's velocity.
@@ -141,7 +141,7 @@ class MPEFacmacTagEnv(_MPEBatchEnv):
             raise ValueError(f"variant must be one of {list(VARIANTS)}, got {variant!r}")
         if isinstance(view_radius, bool) or not isinstance(view_radius, (int, float)) or not view_radius > 0:
             raise ValueError(f"view_radius must be a number > 0 (inf: full view), got {view_radius!r}")
-        max_cycles = _check_int("max_cycles", max_cycles, 1)
+        max_cycles = check_int("max_cycles", max_cycles, 1)
         self.variant = variant
         self.view_radius = float(view_radius)
 

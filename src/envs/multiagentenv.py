@@ -7,11 +7,17 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 
+def check_int(name: str, value: Any, minimum: int) -> int:
+    """``value`` as an int; ValueError naming ``name`` and the value unless it is an int (not a
+    bool) >= ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ValueError(f"{name} must be an int >= {minimum}, got {value!r}")
+    return int(value)
+
+
 def check_batch_size(batch_size: Any) -> int:
-    """``batch_size`` as an int; ValueError naming the value unless it is an int >= 1 (not a bool)."""
-    if isinstance(batch_size, bool) or not isinstance(batch_size, (int, np.integer)) or batch_size < 1:
-        raise ValueError(f"batch_size must be an int >= 1, got {batch_size!r}")
-    return int(batch_size)
+    """``batch_size`` as an int >= 1 (``check_int``)."""
+    return check_int("batch_size", batch_size, 1)
 
 
 def check_seed(seed: Any) -> int | None:

@@ -40,7 +40,7 @@ def _run_with_resets(rnn: nn.GRU, x: torch.Tensor, h: torch.Tensor,
     ``torch.gru_cell``'s equations, with the input projections of all T steps in one matmul (as
     nn.GRU does on the CPU) and the steps taken apart by ``unbind``: indexing ``x[:, t]`` instead
     makes autograd allocate a zero gradient the size of the whole sequence at every step, which
-    cost more than the GRU itself (docs/performance.md, "The update").
+    cost more than the GRU itself (docs/performance.md, "The GRU change").
     """
     gates_x = F.linear(x.transpose(0, 1), rnn.weight_ih_l0, rnn.bias_ih_l0).unbind(0)
     keeps = keep.t().unsqueeze(-1).unbind(0)

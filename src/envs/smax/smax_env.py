@@ -43,8 +43,7 @@ class SMAXEnv(MultiAgentEnv):
                  attack_mode: str = "closest", enemy_shoots: bool = True, **world_kwargs: Any) -> None:
         reject_unknown_env_args(type(self).__name__, world_kwargs, ENV_ARGS)
         self.batch_size = check_batch_size(batch_size)
-        self.reward_scale = float(reward_scale)
-        self._reward_scale = np.float32(reward_scale)
+        self.reward_scale = np.float32(reward_scale)
         self.world = SMAXWorld(map_name, **world_kwargs)
         self.enemy_policy = HeuristicPolicy(self.world, team=1, shoot=enemy_shoots, attack_mode=attack_mode)
         self._heuristic_draws = math.prod(self.enemy_policy.draw_shape)
@@ -99,7 +98,7 @@ class SMAXEnv(MultiAgentEnv):
             self._won |= ended_now & (rewards[:, 0] >= 1.0)
             both_alive = self._state.unit_alive[:, : self.n_agents].any(axis=1) & self._state.unit_alive[:, self.n_agents:].any(axis=1)
             self._truncated |= ended_now & both_alive
-        reward = rewards[:, 0] * self._reward_scale  # float32 times float32: a fresh float32 array
+        reward = rewards[:, 0] * self.reward_scale  # float32 times float32: a fresh float32 array
         return reward, done, {"won": self._won.copy(), "truncated": self._truncated.copy()}
 
     def check_actions(self, actions: np.ndarray, active: np.ndarray) -> np.ndarray:
