@@ -53,7 +53,7 @@ def check_buffer_fits(config: dict[str, Any], env_info: dict[str, Any], extra_sc
     try:
         scheme, groups, preprocess = build_scheme(env_info, extra_scheme, config["buffer_obs_dtype"])
     except ValueError as err:
-        raise ConfigError(f"config key 'buffer_obs_dtype': {err}") from err
+        raise ConfigError(f"config key 'buffer_obs_dtype': {err} (env '{config['env']}')") from err
     needed = storage_bytes(scheme, groups, preprocess, config["buffer_size"],
                            replay_row_length(config, env_info["episode_limit"]))
     available = available_memory_bytes()
@@ -101,8 +101,9 @@ def check_fits_model(config: dict[str, Any], path: Path) -> None:
 
 
 def check_writable(config: dict[str, Any]) -> None:
-    """Create the results folders this run writes to and a probe file in each, so that a
-    read-only folder stops the run now, not at its first checkpoint hours later."""
+    """Create the results folders this run writes to and write a probe file in each, so that a
+    read-only folder or a full disk stops the run now, not at its first checkpoint hours later
+    (or sacred, with a traceback, halfway through copying the sources)."""
     results = Path(config["local_results_path"])
     folders = [results, results / "sacred"]
     if config["save_model"] and not config["evaluate"]:
@@ -112,7 +113,9 @@ def check_writable(config: dict[str, Any]) -> None:
     for folder in folders:
         try:
             folder.mkdir(parents=True, exist_ok=True)
-            with tempfile.TemporaryFile(dir=folder):
-                pass
+            with tempfile.TemporaryFile(dir=folder) as probe:
+                # a byte, not only an inode: a full disk still lets an empty file be created
+                probe.write(b"\0")
+                probe.flush()
         except OSError as err:
             raise ConfigError(f"results folder {folder} is not writable: {err.strerror or err}") from err

@@ -1,7 +1,8 @@
-"""Helpers of the hardening tests: real small filesystems (root only: `mount -t tmpfs`), a
-process that holds a run's lock, and a pickle whose unpickling runs a command."""
+"""Helpers of the hardening tests: real small filesystems (root only: `mount -t tmpfs`) and
+filling one up, a process that holds a run's lock, and a pickle whose unpickling runs a command."""
 from __future__ import annotations
 
+import errno
 import os
 import signal
 import subprocess
@@ -29,6 +30,18 @@ def mounted_tmpfs(path: Path, size_kib: int, readonly: bool = False) -> Iterator
         yield path
     finally:
         subprocess.run(["umount", "-l", str(path)], check=True)
+
+
+def fill_disk(directory: Path) -> None:
+    """Write zeros into ``directory/filler`` until its filesystem has no space left (ENOSPC)."""
+    block = bytes(4096)
+    with open(directory / "filler", "wb", buffering=0) as f:
+        try:
+            while True:
+                f.write(block)
+        except OSError as err:
+            if err.errno != errno.ENOSPC:
+                raise
 
 
 def wait_for(path: Path, timeout_s: float = 60) -> bool:

@@ -12,7 +12,8 @@ from pathlib import Path
 import pytest
 import torch
 
-from hardening_support import Payload, mounted_tmpfs, start_lock_holder
+import run as run_module
+from hardening_support import Payload, fill_disk, mounted_tmpfs, start_lock_holder
 from main import main
 from test_lifecycle import SRC, TINY, after, metrics_of
 from utils.checkpoint import find_checkpoint, write_manifest
@@ -151,13 +152,15 @@ def test_extending_a_finished_run_equals_a_run_with_the_higher_t_max(tmp_path):
 @pytest.mark.parametrize("skip", [False, True])
 def test_non_finite_networks_fail_the_run_and_are_never_checkpointed(tmp_path, capsys, counting_env_cli, skip):
     results = tmp_path / "results"
-    code = main([*COUNTING, "t_max=2000", "optimizer=rmsprop", "lr=1e38", "save_model_interval=100",
+    # a checkpoint every iteration: one falls after the update that overflows the weights (its own
+    # loss still finite) and before the next loss, which the loss check alone would save
+    code = main([*COUNTING, "t_max=2000", "optimizer=rmsprop", "lr=1e38", "save_model_interval=20",
                  f"skip_nonfinite_updates={skip}", f"local_results_path={results}"])
     assert code == 1
     err = capsys.readouterr().err
     models = next((results / "models").iterdir())
     last_good = find_checkpoint(models)
-    assert "is not finite at t_env" in err and f"last good checkpoint: {last_good}" in err
+    assert "network tensor '" in err and "is not finite at t_env" in err and f"last good checkpoint: {last_good}" in err
     (run,) = sacred_runs(results)
     assert run["status"] == "FAILED"
     for checkpoint in (p for p in models.iterdir() if p.name.isdigit()):
@@ -252,10 +255,27 @@ def test_a_read_only_results_folder_is_refused_before_training(tmp_path, capsys,
     assert sacred_runs(results) == []
 
 
-def test_a_full_disk_under_the_whole_results_folder_never_leaves_a_cut_record(tmp_path, counting_env_cli):
-    # room for sacred's record and its copies of the sources, not for the first checkpoint
-    with mounted_tmpfs(tmp_path / "results", size_kib=112) as results:
+def test_an_already_full_disk_is_refused_before_anything_is_written(tmp_path, capsys, counting_env_cli):
+    with mounted_tmpfs(tmp_path / "results", size_kib=64) as results:
+        fill_disk(results)  # an empty probe file would still fit: only its inode is new
+        assert main([*COUNTING, "t_max=100", f"local_results_path={results}"]) == 2
+        assert f"results folder {results} is not writable: No space left on device" in capsys.readouterr().err
+        assert os.listdir(results) == ["filler"]
+
+
+def test_a_full_disk_under_the_whole_results_folder_never_leaves_a_cut_record(tmp_path, monkeypatch,
+                                                                             counting_env_cli):
+    def fill_then_train(job):  # the disk fills up (another run, a log) once sacred's first records exist
+        fill_disk(results)
+        return train(job)
+
+    train = run_module.train
+    monkeypatch.setattr(run_module, "train", fill_then_train)
+    with mounted_tmpfs(tmp_path / "results", size_kib=512) as results:
+        # sacred writes metrics.json and run.json again at the end, onto the full disk
         assert main([*COUNTING, "t_max=100", f"local_results_path={results}"]) == 1
         assert not list(results.glob("models/*/.*.tmp"))
         records = list(results.glob("sacred/*/*/*/*.json"))
         assert records and all(isinstance(json.loads(p.read_text()), dict) for p in records)
+        (run,) = sacred_runs(results)
+        assert run["status"] == "RUNNING"  # the record before the disk filled, whole (it reads as DEAD later)

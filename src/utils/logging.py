@@ -46,13 +46,23 @@ class Logger:
     def __init__(self, console: logging.Logger):
         self.console = console
         self.tb_writer = None
+        self.tb_dir: Path | None = None
         self.sacred_run = None
         self.recent: dict[str, list[tuple[int, float]]] = defaultdict(list)
 
     def setup_tb(self, directory: Path, purge_step: int | None = None) -> None:
         from torch.utils.tensorboard import SummaryWriter
 
+        self.tb_dir = Path(directory)
         self.tb_writer = SummaryWriter(log_dir=str(directory), purge_step=purge_step)
+
+    def _tb_call(self, method: str, *args: Any) -> None:
+        """``tb_writer.<method>(*args)``, a failed write re-raised naming the event folder: the
+        writer's thread reports a full disk as a bare ENOSPC, without the path."""
+        try:
+            getattr(self.tb_writer, method)(*args)
+        except OSError as err:
+            raise OSError(err.errno, err.strerror or str(err), str(self.tb_dir)) from err
 
     def setup_sacred(self, sacred_run: Any) -> None:
         self.sacred_run = sacred_run
@@ -61,7 +71,7 @@ class Logger:
         value = float(value)
         self.recent[key].append((t, value))
         if self.tb_writer is not None:
-            self.tb_writer.add_scalar(key, value, t)
+            self._tb_call("add_scalar", key, value, t)
         if self.sacred_run is not None:
             self.sacred_run.log_scalar(key, value, t)
 
@@ -72,7 +82,7 @@ class Logger:
         value = float(value)
         self.recent[key].append((t, value))
         if self.tb_writer is not None:
-            self.tb_writer.add_scalar(key, value, t)
+            self._tb_call("add_scalar", key, value, t)
         if self.sacred_run is not None:
             self.sacred_run.info.setdefault("timing", {}).setdefault(key, []).append([t, value])
 
@@ -85,4 +95,4 @@ class Logger:
 
     def close(self) -> None:
         if self.tb_writer is not None:
-            self.tb_writer.close()
+            self._tb_call("close")
