@@ -32,7 +32,7 @@ buffer_size: 5000              # capacity, in rows (episodes or chunks, see buff
 batch_size: 32                 # rows (episodes or chunks) per gradient update
 buffer_unit: episode           # episode: whole padded episodes (PyMARL) | chunk: chunk_length-slot pieces of each env's stream of episodes (JaxMARL)
 chunk_length: 128              # time slots per chunk (buffer_unit: chunk); the paper's "num steps"
-buffer_obs_dtype: float32      # replay storage of observations: float32 | float16 | uint8 (needs the env's obs_bound)
+buffer_obs_dtype: float32      # replay storage of observations: float32 | float16 | uint8 (needs the env's obs_bound) | units (stores the env's unit snapshot, rebuilds obs and state exactly; SMAX)
 
 # --- agent and controller ---
 mac: basic_mac

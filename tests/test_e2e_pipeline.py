@@ -110,11 +110,15 @@ def test_compact_observations_fit_where_float32_does_not_and_need_a_bounded_env(
             "t_max=200", "test_nepisode=1", "save_model=False", "use_tensorboard=False"]
     assert main(base) == 2
     assert main([*base, "buffer_obs_dtype=uint8"]) == 0
+    # 0.07 GiB as unit snapshots (obs and state rebuilt): fits where uint8 codes do not
+    monkeypatch.setattr(utils.memory, "available_memory_bytes", lambda: int(0.1 * 2**30))
+    assert main([*base, "buffer_obs_dtype=uint8"]) == 2
+    assert main([*base, "buffer_obs_dtype=units"]) == 0
     capsys.readouterr()
     assert main(["--config=qmix", "--env-config=mpe_spread", "with", "buffer_obs_dtype=uint8"]) == 2
     assert "config key 'buffer_obs_dtype': buffer_obs_dtype 'uint8' needs an env that declares obs_bound" in capsys.readouterr().err
     assert main(["--config=qmix", "--env-config=smax_3m", "with", "buffer_obs_dtype=int4"]) == 2
-    assert "must be one of ['float32', 'float16', 'uint8'], got 'int4'" in capsys.readouterr().err
+    assert "must be one of ['float32', 'float16', 'uint8', 'units'], got 'int4'" in capsys.readouterr().err
 
 
 def test_runs_of_one_config_started_together_get_their_own_directories(tmp_path):

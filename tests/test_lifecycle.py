@@ -39,6 +39,28 @@ def after(metrics: dict, step: int) -> dict:
     return out
 
 
+TIMINGS = ("env_steps_per_s", "collect_seconds", "train_seconds")
+
+
+def without_timings(metrics: dict) -> dict:
+    """``metrics`` less the wall-clock series, which no two runs share."""
+    return {key: value for key, value in metrics.items() if key not in TIMINGS}
+
+
+def assert_resume_is_bit_for_bit(main, args: list[str], tmp_path: Path) -> None:
+    """``args`` (which checkpoint at 300) run straight to t_max 900, and to 450 then resumed to
+    900 from its run directory: after the checkpoint resumed from, every metric is identical."""
+    assert main([*args, "t_max=900", f"local_results_path={tmp_path / 'straight'}"]) == 0
+    (straight,) = metrics_of(tmp_path / "straight")
+    short = tmp_path / "short"
+    assert main([*args, "t_max=450", f"local_results_path={short}"]) == 0
+    models = next(p for p in (short / "models").iterdir() if p.is_dir())
+    assert main([*args, "t_max=900", f"local_results_path={short}", f"resume={models}"]) == 0
+    step = max(int(p.name) for p in models.iterdir() if p.name.isdigit() and int(p.name) < 900)
+    assert after(without_timings(metrics_of(short)[-1]), step) == after(without_timings(straight), step)
+    assert after(straight, step)["loss"]
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("alg,env", [("qmix", "mpe_spread"), ("diomix", "smax_3m")])
 def test_same_seed_gives_identical_metrics(tmp_path, alg, env):

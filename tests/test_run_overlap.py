@@ -2,20 +2,13 @@
 import pytest
 
 from main import main
-from test_lifecycle import after, metrics_of
+from test_lifecycle import assert_resume_is_bit_for_bit, metrics_of, without_timings
 from utils.background import BackgroundCall
 
 TINY = ["test_interval=200", "test_nepisode=4", "batch_size_run=4", "train_every=50", "batch_size=4",
         "buffer_size=40", "log_interval=200", "runner_log_interval=100", "learner_log_interval=1",
         "rnn_hidden_dim=16", "mixing_embed_dim=8", "hypernet_embed=16", "subtask_dim=8", "chunk_length=16",
         "use_tensorboard=False", "keep_checkpoints=0"]
-TIMINGS = ("env_steps_per_s", "collect_seconds", "train_seconds")
-
-
-def without_timings(metrics: dict) -> dict:
-    return {key: value for key, value in metrics.items() if key not in TIMINGS}
-
-
 def test_background_call_returns_its_time_and_reraises():
     assert BackgroundCall(sum, [1, 2]).join() >= 0.0
 
@@ -44,18 +37,8 @@ def test_same_seed_same_result_and_one_rollout_lag(tmp_path, alg, env):
 
 @pytest.mark.slow
 def test_an_overlapped_run_resumes_bit_for_bit(tmp_path):
-    args = ["--config=diomix", "--env-config=smax_3m", "with", *TINY, "seed=6", "overlap_acting=True",
-            "save_model_interval=300"]
-    assert main([*args, "t_max=900", f"local_results_path={tmp_path / 'straight'}"]) == 0
-    (straight,) = metrics_of(tmp_path / "straight")
-    short = tmp_path / "short"
-    assert main([*args, "t_max=450", f"local_results_path={short}"]) == 0
-    models = next(p for p in (short / "models").iterdir() if p.is_dir())
-    assert main([*args, "t_max=900", f"local_results_path={short}", f"resume={models}"]) == 0
-    resumed = metrics_of(short)[-1]
-    step = max(int(p.name) for p in models.iterdir() if p.name.isdigit() and int(p.name) < 900)
-    assert after(without_timings(resumed), step) == after(without_timings(straight), step)
-    assert after(straight, step)["loss"]
+    assert_resume_is_bit_for_bit(main, ["--config=diomix", "--env-config=smax_3m", "with", *TINY, "seed=6",
+                                        "overlap_acting=True", "save_model_interval=300"], tmp_path)
 
 
 @pytest.mark.slow

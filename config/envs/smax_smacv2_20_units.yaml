@@ -2,4 +2,4 @@
 base: smax
 env_args:
   map_name: "smacv2_20_units"
-buffer_obs_dtype: uint8            # 3000 chunks: 16.0 GiB as float32, 8.5 as float16, 4.8 as uint8 codes (docs/performance.md)
+buffer_obs_dtype: units            # 3000 chunks: 15.8 GiB as float32, 4.6 as uint8 codes, 0.60 as unit snapshots (obs and state rebuilt exactly; docs/performance.md)

@@ -4,7 +4,10 @@ A scheme maps a field name to ``{"vshape": tuple, "dtype": torch.dtype, "group":
 (group optional). A field is stored as ``[batch, max_seq_length, (n_agents,) *vshape]``.
 The field ``filled [batch, T, 1]`` (added automatically) is 1 at every time step where an
 action was taken, i.e. at the transitions; the slot after an episode's last transition holds
-its final obs/state/avail_actions with ``filled = 0``.
+its final obs/state/avail_actions with ``filled = 0``. A ReplayBuffer does not store the
+fields whose entry has ``rebuilt_by`` (obs and state with ``buffer_obs_dtype: units``): it
+stores the env's snapshot fields (entries marked ``unit_snapshot``) and rebuilds them from
+those when a batch is read (components/rebuilt.py).
 """
 from __future__ import annotations
 
@@ -13,6 +16,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from components.rebuilt import rebuild_fields, rebuilders
 from components.storage import field_codec
 
 
@@ -30,9 +34,11 @@ def full_scheme(scheme: dict[str, dict[str, Any]], preprocess: dict[str, tuple[s
 
 def stored_scheme(scheme: dict[str, dict[str, Any]], preprocess: dict[str, tuple[str, list]]) -> dict[str, dict[str, Any]]:
     """The fields a ReplayBuffer keeps: the full scheme less the ones the preprocess transforms
-    derive (``actions_onehot``), which are recomputed from their source when a batch is read."""
+    derive (``actions_onehot``) and the ``rebuilt_by`` ones, which are recomputed from their
+    sources when a batch is read."""
     derived = {new_field for new_field, _ in preprocess.values()}
-    return {field: info for field, info in full_scheme(scheme, preprocess).items() if field not in derived}
+    return {field: info for field, info in full_scheme(scheme, preprocess).items()
+            if field not in derived and not info.get("rebuilt_by")}
 
 
 def field_shapes(scheme: dict[str, dict[str, Any]], groups: dict[str, int], batch_size: int,
@@ -163,7 +169,8 @@ class ReplayBuffer(EpisodeBatch):
 
     Fields are held in their compact stored form (components/storage.py: int16 integers,
     uint8 masks, observations as their scheme entry's ``storage`` says); the preprocess fields
-    (``actions_onehot``) are not stored but recomputed from their source when a batch is read;
+    (``actions_onehot``) and the ``rebuilt_by`` ones (obs and state rebuilt from a unit
+    snapshot) are not stored but recomputed from their sources when a batch is read;
     ``sample`` and episode indexing decode to the scheme dtypes, ``buffer["field"]`` is the
     stored tensor itself.
     """
@@ -186,6 +193,7 @@ class ReplayBuffer(EpisodeBatch):
         }
         super().__init__(full_scheme(scheme, preprocess or {}), groups, buffer_size, max_seq_length, data=data,
                          preprocess=preprocess, device=device)
+        self.rebuilders = rebuilders(self.scheme)
         self.buffer_size = buffer_size
         self.buffer_index = 0
         self.episodes_in_buffer = 0
@@ -219,7 +227,8 @@ class ReplayBuffer(EpisodeBatch):
     def _episodes(self, index: slice | np.ndarray | list | torch.Tensor, length: int) -> EpisodeBatch:
         """Decoded episodes, with the derived fields recomputed from their decoded sources at the
         slots that hold a transition and zero elsewhere, as in the runner's batch (its sources,
-        the actions, are written only at transitions)."""
+        the actions, are written only at transitions), and the rebuilt fields rebuilt at every
+        slot from the snapshot stored there."""
         batch = super()._episodes(index, length)
         for field, (new_field, transforms) in self.preprocess.items():
             value = batch.data[field]
@@ -227,6 +236,8 @@ class ReplayBuffer(EpisodeBatch):
                 value = transform.transform(value)
             filled = batch.data["filled"].to(value.dtype)
             batch.data[new_field] = value * filled.view(*filled.shape[:2], *[1] * (value.dim() - 2))
+        for rebuilder in self.rebuilders:
+            batch.data.update(rebuild_fields(rebuilder, batch.data, self.device))
         return batch
 
     def can_sample(self, batch_size: int) -> bool:
@@ -256,6 +267,14 @@ class ReplayBuffer(EpisodeBatch):
         if n > self.buffer_size:
             raise ValueError(f"saved buffer holds {n} episodes, more than buffer_size {self.buffer_size}")
         derived = {new_field for new_field, _ in self.preprocess.values()}
+        for field in state["data"]:
+            if self.scheme.get(field, {}).get("rebuilt_by"):
+                raise ValueError(f"saved buffer stores field '{field}', which this run rebuilds from the env's "
+                                 "unit snapshot (buffer_obs_dtype differs from the saved run's)")
+        for field in self.data:
+            if field not in state["data"]:
+                raise ValueError(f"saved buffer has no field '{field}', which this run stores (the saved run's "
+                                 "buffer_obs_dtype or controller differs)")
         for field, value in state["data"].items():
             if field in derived:
                 continue  # checkpoints written before derived fields were recomputed on reading

@@ -4,7 +4,7 @@ A codec turns a field's tensor (scheme dtype) into its stored form on insert and
 sample. Integer fields are stored as int16, exactly, and uint8 masks as themselves;
 observations are stored as configured by ``buffer_obs_dtype`` (float32, float16, or uint8
 quantised over the env's declared ``obs_bound``; docs/performance.md measures the memory and
-the effect on learning). Encoding checks its input, so a value that the stored form cannot
+the effect on learning), or not at all (``units``: components/rebuilt.py). Encoding checks its input, so a value that the stored form cannot
 hold raises an error naming the field instead of being silently wrapped or clipped.
 """
 from __future__ import annotations
@@ -80,11 +80,13 @@ class Quantized8Codec(ExactCodec):
         return (value.to(self.decoded) - 127) * (self.bound / 127.0)
 
 
-OBS_DTYPES = ("float32", "float16", "uint8")
+UNITS = "units"  # no observations stored: the env's unit snapshot, obs and state rebuilt from it (components.scheme)
+OBS_DTYPES = ("float32", "float16", "uint8", UNITS)
 
 
 def observation_codec(name: str, obs_bound: float | None) -> ExactCodec:
-    """The codec of ``buffer_obs_dtype`` ``name``; uint8 needs the env's ``obs_bound``."""
+    """The codec of ``buffer_obs_dtype`` ``name`` (any but ``units``, which stores no
+    observations: components.scheme); uint8 needs the env's ``obs_bound``."""
     if name == "float32":
         return ExactCodec(torch.float32, torch.float32)
     if name == "float16":

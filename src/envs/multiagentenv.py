@@ -84,7 +84,11 @@ class MultiAgentEnv(ABC):
       - ``get_obs() [B, N, obs_shape] float32``, ``get_state() [B, state_shape] float32``,
         ``get_avail_actions() [B, N, A] uint8`` describe the current (post-step) situation.
       - ``get_env_info()`` holds ``n_agents, n_actions, obs_shape, state_shape,
-        episode_limit`` (plus env-specific extras such as ``action_names``).
+        episode_limit`` (plus env-specific extras such as ``action_names``). An env whose
+        obs and state are a function of a compact per-slot snapshot of its world adds
+        ``unit_snapshot``: a ``UnitSnapshotRebuilder``, and implements ``get_unit_snapshot()``
+        (the replay buffer then stores the snapshot instead of obs and state:
+        ``buffer_obs_dtype: units``).
 
     An action that is unavailable, out of range or of the wrong shape raises ``ValueError``
     naming the env index, the agent and the action (see ``check_actions``).
@@ -119,6 +123,11 @@ class MultiAgentEnv(ABC):
     def get_env_info(self) -> dict[str, Any]:
         """Sizes the learner needs: n_agents, n_actions, obs_shape, state_shape, episode_limit."""
 
+    def get_unit_snapshot(self) -> dict[str, np.ndarray]:
+        """The current situation's snapshot ``{field: [B, *shape]}``, the fields of
+        ``get_env_info()["unit_snapshot"].fields`` (only envs that declare one)."""
+        raise NotImplementedError(f"{type(self).__name__} declares no unit_snapshot in get_env_info()")
+
     def close(self) -> None:
         """Release resources (windows, subprocesses)."""
 
@@ -138,3 +147,23 @@ class MultiAgentEnv(ABC):
                 f"(available: {np.flatnonzero(avail[env, agent]).tolist()})"
             )
         return actions
+
+
+class UnitSnapshotRebuilder(ABC):
+    """Static per-env data that turns the snapshots of ``MultiAgentEnv.get_unit_snapshot`` back
+    into the batch fields they determine, so that a replay buffer can store the snapshot alone.
+
+    ``fields``: ``{name: (shape per slot, numpy dtype)}`` of the snapshot; ``rebuilds``:
+    ``{batch field: its shape per slot}`` (e.g. ``obs`` ``(n_agents, obs_shape)``, ``state``
+    ``(state_shape,)``). ``rebuild`` must give, for the snapshot of a situation, exactly (bit for
+    bit) what the env returned in that situation, and zeros where every snapshot field is zero
+    (a slot the runner never wrote). It must be picklable (checkpoints and copies of the scheme).
+    """
+
+    fields: dict[str, tuple[tuple[int, ...], np.dtype]]
+    rebuilds: dict[str, tuple[int, ...]]
+
+    @abstractmethod
+    def rebuild(self, snapshot: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """``{field: [M, *shape]}`` snapshots (C-contiguous, dtypes of ``fields``) ->
+        ``{batch field: [M, *shape] float32}`` for every field of ``rebuilds``."""

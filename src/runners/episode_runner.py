@@ -38,6 +38,8 @@ class EpisodeRunner:
 
     def setup(self, scheme: dict, groups: dict, preprocess: dict, mac, device: torch.device) -> None:
         self.scheme, self.groups, self.preprocess = scheme, groups, preprocess
+        # the replay buffer stores the env's unit snapshot (buffer_obs_dtype: units): written each step
+        self.unit_snapshot = any(info.get("unit_snapshot") for info in scheme.values())
         self.mac = mac
         self.device = device
 
@@ -69,7 +71,10 @@ class EpisodeRunner:
         while True:
             obs, state = env.get_obs(), env.get_state()
             check_finite(obs, state, t)
-            batch.update({"state": state, "obs": obs, "avail_actions": env.get_avail_actions()}, ts=t)
+            situation = {"state": state, "obs": obs, "avail_actions": env.get_avail_actions()}
+            if self.unit_snapshot:
+                situation.update(env.get_unit_snapshot())
+            batch.update(situation, ts=t)
             if on_step is not None:
                 on_step(env, batch, t)
             if not active.any():

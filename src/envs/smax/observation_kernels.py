@@ -51,15 +51,17 @@ def observe_batch(positions, alive, health, types, cooldowns, prev_moves, prev_a
 @kernel
 def observe_env(positions, alive, health, types, cooldowns, prev_moves, prev_attacks, slots, hidden, obs_table,
                 inv_last_action, map_size, num_allies, obs, avail_allies, avail_enemies):
-    """``observe_batch`` of one env (its rows of the state), written into ``obs [N, obs_dim]``,
-    ``avail_allies [n_allies, 5 + n_enemies]`` and ``avail_enemies [n_enemies, 5 + n_allies]``."""
+    """``observe_batch`` of one env (its rows of the state), written into ``obs [M, obs_dim]``,
+    ``avail_allies [n_allies, 5 + n_enemies]`` and ``avail_enemies [n_enemies, 5 + n_allies]``:
+    the observations and masks of the first M units (M = N in the env; the replay buffer's
+    rebuild, ``snapshot_kernels``, asks for the allies alone and discards the masks)."""
     n = alive.shape[0]
     num_enemies = n - num_allies
     own_at = N_UNIT_FEATURES * (n - 1)
     obs[:] = _ZERO
     avail_allies[:] = 0
     avail_enemies[:] = 0
-    for i in range(n):
+    for i in range(obs.shape[0]):
         ally = i < num_allies
         avail = avail_allies[i] if ally else avail_enemies[i - num_allies]
         first_opponent = num_allies - 1 if ally else num_enemies - 1

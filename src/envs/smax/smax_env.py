@@ -13,6 +13,7 @@ from envs.smax.heuristic_enemy import HeuristicPolicy, HeuristicPolicyState
 from envs.smax.observation_kernels import first_unavailable
 from envs.smax.observations import N_MOVE_ACTIONS
 from envs.smax.scenarios import UNIT_TYPE_NAMES
+from envs.smax.snapshot import SMAXRebuilder
 from envs.smax.state import SMAXState
 from envs.smax.step_buffers import StepBuffers, state_fields
 from envs.smax.streams import EnvStreams
@@ -62,6 +63,7 @@ class SMAXEnv(MultiAgentEnv):
         self._step_parity = 0
         self._won = np.zeros(self.batch_size, dtype=bool)
         self._truncated = np.zeros(self.batch_size, dtype=bool)
+        self.unit_rebuilder = SMAXRebuilder(self.world)
         self.reset()
 
     def reset(self, seed: int | None = None) -> None:
@@ -130,6 +132,9 @@ class SMAXEnv(MultiAgentEnv):
             self._obs, self._avail, _ = self.world.observer.observe(self._state)
         return self._obs
 
+    def get_unit_snapshot(self) -> dict[str, np.ndarray]:
+        return self.unit_rebuilder.snapshot(self._state)
+
     def get_state(self) -> np.ndarray:
         if self._world_state is None:
             self._world_state = self.world.observer.world_state(self._state)
@@ -151,6 +156,9 @@ class SMAXEnv(MultiAgentEnv):
             # every observation feature is normalised into [-1, 1] (docs/smax.md): lets the
             # replay buffer store observations as uint8 codes (buffer_obs_dtype=uint8)
             "obs_bound": 1.0,
+            # obs and state are a function of the units' arrays: lets the replay buffer store
+            # those instead (buffer_obs_dtype=units)
+            "unit_snapshot": self.unit_rebuilder,
             "n_enemies": self.world.num_enemies,
             "action_names": list(MOVE_ACTION_NAMES) + [f"attack-{k}" for k in range(self.n_actions - N_MOVE_ACTIONS)],
             "unit_type_names": list(UNIT_TYPE_NAMES),
