@@ -14,8 +14,8 @@ Ray starts locally on all cores (``ray.init()``) unless ``--address=auto|ray://h
 a cluster, whose nodes must see this checkout and the results folder at the same paths. A run
 reserves ``--cpus-per-run`` CPUs (also its ``torch_threads`` unless overridden) and
 ``--gpus-per-run`` GPUs, and checkpoints every SAVE_INTERVAL env steps unless
-``save_model_interval`` is given. Runs whose completed record already exists are skipped, and so
-are runs another sweep or a live run by hand is running (``tools/sweep_plan.py``); every other
+``save_model_interval`` is given. Runs whose completed record already exists are skipped (as are
+the runs of a ``--archive`` file: utils/run_archive.py), and so are runs another sweep or a live run by hand is running (``tools/sweep_plan.py``); every other
 run continues from the newest complete checkpoint of its fixed token, if it has one
 (``tools/sweep_task.py``), so rerunning an interrupted sweep loses at most one checkpoint
 interval per run. A failed try, a preempted one (exit 75) or one lost with its node is retried,
@@ -32,10 +32,11 @@ import time
 from pathlib import Path
 from typing import Any
 
-from tools.sweep_plan import (Grid, RetryBook, RunSpec, SweepError, expected_config, find_completed, find_running,
-                              load_grid_file, parse_override_items, parse_seeds, spec_token)
+from tools.sweep_plan import (Grid, RetryBook, RunSpec, SweepError, expected_config, find_archived, find_completed,
+                              find_running, load_grid_file, parse_override_items, parse_seeds, spec_token)
 from tools.sweep_task import CLAIMED_ELSEWHERE, models_dir, resume_point
 from utils.config import ConfigError
+from utils.run_archive import ArchiveError, read_archive
 from utils.preemption import EXIT_PREEMPTED
 
 SRC = Path(__file__).resolve().parent
@@ -67,6 +68,8 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
     parser.add_argument("--gpus-per-run", type=float, default=0.0)
     parser.add_argument("--max-retries", type=int, default=2)
     parser.add_argument("--dry-run", action="store_true", help="print the runs to do and the runs to skip, run nothing")
+    parser.add_argument("--archive", type=Path, default=None,
+                        help="a run archive (collect.py --archive) whose runs count as completed")
     return parser.parse_args(argv), overrides
 
 
@@ -126,9 +129,10 @@ def log_tail(path: Path, lines: int = 3) -> str:
 
 
 def plan(args: argparse.Namespace, overrides: list[str]) -> tuple[list[RunSpec], dict[str, dict[str, Any]],
-                                                                  dict[str, Path], dict[str, str]]:
-    """(specs, expected config per key, completed run dir per key, why each spec that runs
-    elsewhere is taken); raises SweepError/ConfigError."""
+                                                                  dict[str, str], dict[str, str]]:
+    """(specs, expected config per key, where each completed spec's run is (its record's dir, or
+    the archive and the run's id), why each spec that runs elsewhere is taken); raises
+    SweepError/ConfigError/ArchiveError."""
     specs = [with_execution_defaults(s, args.cpus_per_run) for s in build_grid(args, overrides).expand()]
     configs = {}
     for spec in specs:
@@ -136,7 +140,10 @@ def plan(args: argparse.Namespace, overrides: list[str]) -> tuple[list[RunSpec],
             configs[spec.key] = expected_config(spec)
         except ConfigError as err:
             raise ConfigError(f"{spec.label()}: {err}") from None
-    completed = find_completed(specs, configs)
+    completed = {key: str(run_dir) for key, run_dir in find_completed(specs, configs).items()}
+    if args.archive:
+        archived = find_archived([s for s in specs if s.key not in completed], configs, read_archive(args.archive))
+        completed.update({key: f"in {args.archive} ({run})" for key, run in archived.items()})
     running = {k: v for k, v in find_running(specs, configs).items() if k not in completed}
     return specs, configs, completed, running
 
@@ -215,7 +222,7 @@ def report(book: RetryBook, key: str, ref: Any, config: dict[str, Any]) -> None:
     print(f"[sweep] FAILED {label}{where}{resumed}: {error}{note}", flush=True)
 
 
-def dry_run_state(spec: RunSpec, config: dict[str, Any], completed: dict[str, Path], running: dict[str, str]) -> str:
+def dry_run_state(spec: RunSpec, config: dict[str, Any], completed: dict[str, str], running: dict[str, str]) -> str:
     """What the sweep would do with ``spec``: skip it (completed, running elsewhere), resume it
     from a step (and which checkpoint), or start it."""
     if spec.key in completed:
@@ -239,7 +246,7 @@ def main(argv: list[str]) -> int:
     try:
         args, overrides = parse_args(argv)
         specs, configs, completed, running = plan(args, overrides)
-    except (SweepError, ConfigError) as err:
+    except (SweepError, ConfigError, ArchiveError) as err:
         print(f"sweep error: {err}", file=sys.stderr)
         return 2
     book = RetryBook(specs, args.max_retries, skipped=[*completed, *running])

@@ -1,7 +1,7 @@
 """Collect every sacred run under ``results/sacred/`` into one tidy CSV and a summary table.
 
     python src/tools/collect.py [--results results] [--out results/collected] [--keys beta_lambda,...]
-        [--metrics test_option_duration_mean,...] [--last 3]
+        [--metrics test_option_duration_mean,...] [--last 3] [--archive docs/results/GRID.json]
 
 ``runs.csv`` has one row per logged value: alg, env, map, seed, t_env, metric, value, run (the
 sacred dir relative to results/sacred), then one column per *variant key*: a config key whose
@@ -14,6 +14,11 @@ variant completed more than once, the newest record is kept. A resumed run's met
 those of the runs it continues, up to its checkpoint (``utils.run_records.with_predecessors``). The records that do not count are
 listed by status on stderr, a RUNNING record whose heartbeat stopped more than ``--dead-after``
 minutes ago (killed: SIGKILL, the OOM killer, a lost node) as DEAD, apart from the live ones.
+
+With ``--archive FILE`` (``utils/run_archive.py``) the runs FILE holds count as collected too, and
+FILE is rewritten to hold every run counted (their ``test_*`` metrics): a grid that spans
+machines which do not keep their results folder grows its archive session by session, and the
+figures and tables come from the archive alone (``--results`` may then hold no runs).
 """
 from __future__ import annotations
 
@@ -32,7 +37,8 @@ SRC_DIR = Path(__file__).resolve().parents[1]
 if str(SRC_DIR) not in sys.path:
     sys.path.insert(0, str(SRC_DIR))
 
-from utils.run_records import STALE_AFTER_S, record_status, utc_now, with_predecessors  # noqa: E402
+from utils.run_archive import ArchiveError, ArchivedRun, read_archive, write_archive  # noqa: E402
+from utils.run_records import STALE_AFTER_S, record_status, record_token, utc_now, with_predecessors  # noqa: E402
 
 TIDY_COLUMNS = ["alg", "env", "map", "seed", "t_env", "metric", "value", "run"]
 # Keys that never make a variant: identity columns, and keys that say where/how a run executed.
@@ -44,12 +50,18 @@ FINAL_METRICS = {"test_return": "test_return_mean", "test_won": "test_won_mean"}
 
 @dataclass
 class Record:
-    """One completed sacred run."""
+    """One completed run: a sacred record (``run`` its dir relative to results/sacred) or an
+    archived one (``run`` its token)."""
 
     run: str
     config: dict[str, Any]
     metrics: dict[str, dict[str, list]]
     start_time: str
+    token: str = ""
+
+    def archived(self) -> ArchivedRun:
+        """This run as an archive entry, named by its token (unique across machines)."""
+        return ArchivedRun(self.token or self.run, self.config, self.metrics, self.start_time)
 
     @property
     def flat_config(self) -> dict[str, Any]:
@@ -87,8 +99,14 @@ def read_records(results: Path, stale_after_s: float = STALE_AFTER_S) -> tuple[l
         if status != "COMPLETED":
             others.setdefault(status, []).append(rel)
             continue
-        records.append(Record(rel, config, with_predecessors(run_dir, metrics), run.get("start_time", "")))
+        records.append(Record(rel, config, with_predecessors(run_dir, metrics), run.get("start_time", ""),
+                              record_token(run_dir)))
     return records, others
+
+
+def archived_records(path: Path) -> list[Record]:
+    """The runs of the archive at ``path`` as records (their ``run`` and ``token`` the archived id)."""
+    return [Record(r.run, r.config, r.metrics, r.start_time, r.run) for r in read_archive(path)]
 
 
 def describe_others(others: dict[str, list[str]], stale_after_s: float) -> str:
@@ -212,20 +230,32 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--last", type=int, default=1, help="a run's final value: the mean of its last N logged values")
     parser.add_argument("--dead-after", type=float, default=STALE_AFTER_S / 60,
                         help="minutes without a heartbeat after which a RUNNING record counts as DEAD")
+    parser.add_argument("--archive", type=Path, default=None,
+                        help="a run archive (JSON) whose runs count too, rewritten to hold every run counted")
     args = parser.parse_args(argv)
     if args.last < 1:
         print(f"--last must be >= 1, got {args.last}", file=sys.stderr)
         return 2
     metrics = parse_metrics(args.metrics)
     out = args.out or args.results / "collected"
+    try:
+        archived = archived_records(args.archive) if args.archive else []
+    except ArchiveError as err:
+        print(err, file=sys.stderr)
+        return 2
     records, others = read_records(args.results, args.dead_after * 60)
     if others:
         print(describe_others(others, args.dead_after * 60), file=sys.stderr)
-    if not records:
-        print(f"no completed runs under {args.results / 'sacred'}", file=sys.stderr)
+    if not records and not archived:
+        print(f"no completed runs under {args.results / 'sacred'}" + (f" or in {args.archive}" if args.archive else ""),
+              file=sys.stderr)
         return 1
-    keys = variant_keys(records, [k for k in args.keys.split(",") if k])
-    records = latest_per_seed(records, keys)
+    keys = variant_keys(archived + records, [k for k in args.keys.split(",") if k])
+    # Archived records first: where the archive and results hold the same run, the newer wins.
+    records = latest_per_seed(archived + records, keys)
+    if args.archive:
+        write_archive(args.archive, [r.archived() for r in records])
+        print(f"archive {args.archive} now holds {len(records)} runs (held {len(archived)})")
     runs = write_csv(out / "runs.csv", tidy_rows(records, keys), TIDY_COLUMNS + keys)
     summary_columns = ["alg", "env", "map", *keys, "seeds", "t_env"] + [
         f"{short}_{stat}" for short in metrics for stat in ("median", "p25", "p75")]

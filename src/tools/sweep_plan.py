@@ -9,7 +9,8 @@ A spec counts as completed when some ``<results>/sacred/*/*/*/run.json`` has sta
 and the ``config.json`` beside it agrees with the config the spec builds today
 (``utils.config.build_config``) on every key both have, except EXECUTION_KEYS. Keys only one side
 has are skipped, so adding a key to config/default.yaml does not invalidate finished runs; and
-``resume`` is an execution key, so a resumed run's record counts as the run it continues.
+``resume`` is an execution key, so a resumed run's record counts as the run it continues. A run
+in a run archive (``utils/run_archive.py``) counts as completed on the same terms.
 
 A spec is running elsewhere while another sweep holds its claim (tools/sweep_task.py), a resume
 by hand holds its run lock, or a matching RUNNING record of someone else (a run by hand) has a
@@ -32,6 +33,7 @@ import yaml
 
 from tools.sweep_task import claim_dir, lock_holder, models_dir, run_token
 from utils.config import CONFIG_DIR, build_config
+from utils.run_archive import ArchivedRun
 from utils.run_records import record_status, record_token, utc_now
 
 # Keys that choose where and how a run executes, not what it computes: they are passed to the
@@ -214,6 +216,18 @@ def find_completed(specs: Iterable[RunSpec], configs: dict[str, dict[str, Any]],
                 done[spec.key] = run_dir
                 break
     return done
+
+
+def find_archived(specs: Iterable[RunSpec], configs: dict[str, dict[str, Any]],
+                  runs: list[ArchivedRun]) -> dict[str, str]:
+    """``{spec.key: archived run id}`` for the specs whose expected config (``configs`` by spec
+    key) agrees with the config of one of the archived ``runs``, as a completed record would."""
+    found = {}
+    for spec in specs:
+        match = next((r.run for r in runs if configs_agree(configs[spec.key], r.config)), None)
+        if match is not None:
+            found[spec.key] = match
+    return found
 
 
 def find_running(specs: Iterable[RunSpec], configs: dict[str, dict[str, Any]]) -> dict[str, str]:

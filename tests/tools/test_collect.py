@@ -137,3 +137,39 @@ def test_a_resumed_run_is_collected_whole(tmp_path):
         (runs / str(run_id) / "info.json").write_text(json.dumps(info))
     (record,) = [r for r in read_records(results)[0] if r.config["seed"] == 0]
     assert record.metrics["test_return_mean"] == {"steps": [100, 200, 300, 400, 500], "values": [1.0, 2.0, 4.0, 9.0, 5.0]}
+
+
+def test_an_archive_carries_runs_across_machines_that_lose_their_results(tmp_path, capsys):
+    """Two machines, each with one run in sacred/smax_3m/qmix/1 (seeds 0 and 1): collected into one
+    archive, both count and stay two runs (named by token, not by the colliding sacred dir), and
+    the summary comes from the archive alone once both results folders are gone."""
+    archive = tmp_path / "docs" / "grid.json"
+    for seed, final in [(0, 2.0), (1, 4.0)]:
+        machine = tmp_path / f"machine{seed}"
+        write_run(machine, 1, "qmix", "smax", seed, [0.0, final], won=[0.0, final / 10], env_args=SMAX_ARGS)
+        (machine / "sacred" / "smax_3m" / "qmix" / "1" / "info.json").write_text(
+            json.dumps({"token": f"qmix_smax_3m_seed{seed}_abc"}))
+        assert main(["--results", str(machine), "--out", str(machine / "collected"), "--archive", str(archive)]) == 0
+    assert f"archive {archive} now holds 2 runs (held 1)" in capsys.readouterr().out
+    out = tmp_path / "from_archive"
+    assert main(["--results", str(tmp_path / "gone"), "--out", str(out), "--archive", str(archive)]) == 0
+    rows = read(out / "runs.csv")
+    assert {r["run"] for r in rows} == {"qmix_smax_3m_seed0_abc", "qmix_smax_3m_seed1_abc"}
+    (summary,) = read(out / "summary.csv")
+    assert summary["seeds"] == "2" and float(summary["test_return_median"]) == 3.0
+    assert float(summary["test_won_p75"]) == pytest.approx(0.35)
+    # A newer record of seed 1 (a rerun) replaces the archived one, in the summary and the archive.
+    rerun = tmp_path / "machine2"
+    write_run(rerun, 1, "qmix", "smax", 1, [0.0, 8.0], env_args=SMAX_ARGS, start="2026-03-01T00:00:00")
+    assert main(["--results", str(rerun), "--out", str(out), "--archive", str(archive)]) == 0
+    (summary,) = read(out / "summary.csv")
+    assert summary["seeds"] == "2" and float(summary["test_return_median"]) == 5.0
+    assert len(json.loads(archive.read_text())["runs"]) == 2
+
+
+def test_a_broken_archive_exits_2_and_is_left_as_it_is(results, tmp_path, capsys):
+    archive = tmp_path / "grid.json"
+    archive.write_text('{"format": "something else"}')
+    assert main(["--results", str(results), "--archive", str(archive)]) == 2
+    assert f"run archive {archive}: not a run archive" in capsys.readouterr().err
+    assert archive.read_text() == '{"format": "something else"}'

@@ -4,8 +4,9 @@ from datetime import timedelta
 
 import pytest
 
-from tools.sweep_plan import (Grid, RetryBook, RunSpec, SweepError, configs_agree, expected_config, find_completed,
-                              load_grid_file, parse_override_items, parse_seeds)
+from tools.sweep_plan import (Grid, RetryBook, RunSpec, SweepError, configs_agree, expected_config, find_archived,
+                              find_completed, load_grid_file, parse_override_items, parse_seeds)
+from utils.run_archive import ArchivedRun, write_archive
 from utils.run_records import utc_now
 
 
@@ -148,3 +149,27 @@ def test_live_running_records_hold_their_spec_dead_ones_do_not(tmp_path, capsys)
     assert "3 runs, 0 already completed, 1 running elsewhere, 2 to run" in out
     assert f"{specs[0].key}  qmix on mpe_spread seed 0: running elsewhere {live}" in out
     assert f"{specs[1].key}  qmix on mpe_spread seed 1: to run" in out
+
+
+def test_archived_runs_count_as_completed_by_config(tmp_path, capsys):
+    """A spec whose run is in a run archive is skipped on a machine with no results at all; an
+    archived run of another budget is not that spec."""
+    from sweep import main
+
+    results, archive = tmp_path / "results", tmp_path / "grid.json"
+    argv = ["--config=qmix", "--env-config=mpe_spread", "--seeds=0-2", "--dry-run", "--archive", str(archive),
+            "with", "t_max=500", f"local_results_path={results}"]
+    specs = [RunSpec("qmix", "mpe_spread", seed, (("local_results_path", str(results)), ("t_max", 500),
+                                                  ("torch_threads", 1))) for seed in range(3)]
+    configs = {s.key: expected_config(s) for s in specs}
+    archived = [ArchivedRun("run0", configs[specs[0].key], {}, ""),
+                ArchivedRun("run2", {**configs[specs[2].key], "t_max": 900}, {}, "")]
+    assert find_archived(specs, configs, archived) == {specs[0].key: "run0"}
+    write_archive(archive, archived)
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "3 runs, 1 already completed, 0 running elsewhere, 2 to run" in out
+    assert f"{specs[0].key}  qmix on mpe_spread seed 0: completed in {archive} (run0)" in out
+    archive.write_text("[]")
+    assert main(argv) == 2
+    assert f"sweep error: run archive {archive}: not a run archive" in capsys.readouterr().err

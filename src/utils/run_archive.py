@@ -1,0 +1,98 @@
+"""A run archive: the completed runs of a grid as plain JSON, small enough to keep in the repository.
+
+A machine that does not keep its results folder between sessions (a CI runner, a preemptible
+cloud node, a workstation whose home is re-laid) loses every finished run of a grid that spans
+sessions. The archive keeps what the figures and tables are made of, per completed run: its
+config (so a sweep can tell that a spec is done exactly as it tells it from a sacred record),
+its ``test_*`` metrics and its start time. ``collect.py --archive FILE`` merges the runs it
+collects into FILE and counts FILE's runs as collected; ``sweep.py --archive FILE`` skips the
+specs FILE holds. JSON only: an archive is data, never code (nothing here unpickles).
+
+Layout: ``{"format": FORMAT, "version": VERSION, "runs": [{"run": id, "start_time": ..., "config":
+{...}, "metrics": {name: {"steps": [...], "values": [...]}}}, ...]}``, runs sorted by id; a run's id
+is its token (``<alg>_<env>_seed<S>_<12 hex>`` for a sweep's run), unique across machines.
+"""
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+FORMAT = "diomix run archive"
+VERSION = 1
+ARCHIVED_METRIC_PREFIX = "test_"
+
+
+class ArchiveError(ValueError):
+    """An archive file that cannot be read as one (names the file and what is wrong)."""
+
+
+@dataclass
+class ArchivedRun:
+    """One completed run: ``metrics`` maps a metric name to ``{"steps": [...], "values": [...]}``."""
+
+    run: str
+    config: dict[str, Any]
+    metrics: dict[str, dict[str, list]]
+    start_time: str
+
+
+def read_archive(path: Path) -> list[ArchivedRun]:
+    """The runs of the archive at ``path`` ([] when the file does not exist yet)."""
+    path = Path(path)
+    if not path.exists():
+        return []
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise ArchiveError(f"run archive {path}: cannot read it as JSON ({err})") from None
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        raise ArchiveError(f"run archive {path}: not a run archive (no \"format\": \"{FORMAT}\")")
+    if data.get("version") != VERSION:
+        raise ArchiveError(f"run archive {path}: version {data.get('version')!r}, this code reads version {VERSION}")
+    runs = data.get("runs")
+    if not isinstance(runs, list):
+        raise ArchiveError(f"run archive {path}: \"runs\" must be a list")
+    return [_parse_run(path, i, entry) for i, entry in enumerate(runs)]
+
+
+def _parse_run(path: Path, index: int, entry: Any) -> ArchivedRun:
+    """One ``runs`` entry, checked field by field."""
+    where = f"run archive {path}: runs[{index}]"
+    if not isinstance(entry, dict):
+        raise ArchiveError(f"{where} is not an object")
+    run, config, metrics, start = (entry.get(k) for k in ("run", "config", "metrics", "start_time"))
+    if not isinstance(run, str) or not run:
+        raise ArchiveError(f"{where}: \"run\" must be a non-empty string")
+    if not isinstance(config, dict) or not isinstance(config.get("name"), str) or not isinstance(config.get("seed"), int):
+        raise ArchiveError(f"{where} ({run}): \"config\" must be a run's config (with its name and seed)")
+    if not isinstance(start, str):
+        raise ArchiveError(f"{where} ({run}): \"start_time\" must be a string")
+    if not isinstance(metrics, dict):
+        raise ArchiveError(f"{where} ({run}): \"metrics\" must be an object")
+    for name, series in metrics.items():
+        steps = series.get("steps") if isinstance(series, dict) else None
+        values = series.get("values") if isinstance(series, dict) else None
+        if not isinstance(steps, list) or not isinstance(values, list) or len(steps) != len(values):
+            raise ArchiveError(f"{where} ({run}): metric {name!r} needs \"steps\" and \"values\" lists of one length")
+    return ArchivedRun(run, config, metrics, start)
+
+
+def write_archive(path: Path, runs: list[ArchivedRun]) -> Path:
+    """Write ``runs`` (only their ``test_*`` metrics) to ``path`` atomically (a temporary file
+    renamed over it, so a kill mid-write leaves the previous archive); returns ``path``."""
+    path = Path(path)
+    entries = [{"run": r.run, "start_time": r.start_time, "config": r.config,
+                "metrics": {name: {"steps": list(s.get("steps", [])), "values": list(s.get("values", []))}
+                            for name, s in sorted(r.metrics.items()) if name.startswith(ARCHIVED_METRIC_PREFIX)}}
+               for r in sorted(runs, key=lambda r: r.run)]
+    # One line per run: a session that adds runs to the archive adds lines to its diff.
+    lines = ",\n".join(json.dumps(e, sort_keys=True) for e in entries)
+    text = f'{{"format": {json.dumps(FORMAT)}, "version": {VERSION}, "runs": [\n{lines}\n]}}'
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text + "\n")
+    os.replace(tmp, path)
+    return path

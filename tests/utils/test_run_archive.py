@@ -1,0 +1,52 @@
+"""The run archive: a round trip, only test metrics kept, atomic rewrite, clear errors."""
+import json
+
+import pytest
+
+from utils.run_archive import ArchiveError, ArchivedRun, read_archive, write_archive
+
+
+def a_run(token="qmix_smax_3m_seed0_0123456789ab", seed=0):
+    metrics = {"test_return_mean": {"steps": [100, 200], "values": [1.5, float("nan")]},
+               "loss": {"steps": [50], "values": [0.3]}}
+    return ArchivedRun(token, {"name": "qmix", "seed": seed, "lr": 0.0005}, metrics, "2026-12-18T11:00:00")
+
+
+def test_round_trip_keeps_configs_and_only_test_metrics_one_line_per_run(tmp_path):
+    path = tmp_path / "docs" / "grid.json"
+    assert read_archive(path) == []
+    write_archive(path, [a_run("b_run", 1), a_run("a_run", 0)])
+    runs = read_archive(path)
+    assert [r.run for r in runs] == ["a_run", "b_run"]
+    assert runs[1].config == {"name": "qmix", "seed": 1, "lr": 0.0005} and runs[1].start_time == "2026-12-18T11:00:00"
+    assert list(runs[0].metrics) == ["test_return_mean"]  # training metrics stay out of the archive
+    steps, values = runs[0].metrics["test_return_mean"]["steps"], runs[0].metrics["test_return_mean"]["values"]
+    assert steps == [100, 200] and values[0] == 1.5 and values[1] != values[1]  # NaN survives
+    lines = path.read_text().splitlines()
+    assert len(lines) == 4 and lines[1].startswith('{"config"')  # header, one line per run, closing line
+    assert [p.name for p in path.parent.iterdir()] == ["grid.json"]  # no temporary file left
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("{not json", "cannot read it as JSON"),
+    ('{"runs": []}', "not a run archive"),
+    ('{"format": "diomix run archive", "version": 9, "runs": []}', "version 9, this code reads version 1"),
+    ('{"format": "diomix run archive", "version": 1, "runs": {}}', '"runs" must be a list'),
+    ('{"format": "diomix run archive", "version": 1, "runs": [{"run": "x", "start_time": "", "metrics": {},'
+     ' "config": {"name": "qmix"}}]}', "runs[0] (x): \"config\" must be a run's config"),
+    ('{"format": "diomix run archive", "version": 1, "runs": [{"run": "x", "start_time": "", "config":'
+     ' {"name": "qmix", "seed": 0}, "metrics": {"test_return_mean": {"steps": [1, 2], "values": [0.5]}}}]}',
+     "metric 'test_return_mean' needs \"steps\" and \"values\" lists of one length"),
+])
+def test_a_broken_archive_is_refused_naming_the_file(tmp_path, text, message):
+    path = tmp_path / "grid.json"
+    path.write_text(text)
+    with pytest.raises(ArchiveError) as err:
+        read_archive(path)
+    assert str(path) in str(err.value) and message in str(err.value)
+
+
+def test_the_written_file_is_plain_json(tmp_path):
+    path = write_archive(tmp_path / "grid.json", [a_run()])
+    data = json.loads(path.read_text())
+    assert data["format"] == "diomix run archive" and data["version"] == 1 and len(data["runs"]) == 1
