@@ -8,15 +8,17 @@
 # costs 0.1-0.9 s here, LDSA the most), so the update cadence sets the budget: at the quick
 # start's update every 64 steps the 36 runs took about 17 hours of this machine, at 512 about 7
 # (docs/reproduce.md, "Why these rows"). diomix_quick keeps its beta_lambda 0.001. Epsilon
-# anneals over PyMARL's SMAC default of 50k steps, not the quick start's 20k: on 2s3z, runs that
-# turned greedy at 20k often had learnt nothing yet and walked into the walls for good.
+# anneals over 200k steps, about 390 updates: PyMARL's 50k at an update per episode and
+# JaxMARL's 10 % of 1e7 steps both leave 800-1000 updates before the policy turns greedy, 50k
+# here would leave 100, and on 2s3z runs greedy on a barely trained net walk into the walls
+# (SMAX kills a unit there) and may never recover (docs/reproduce.md).
 algs: [diomix_quick, ldsa, qmix, vdn]
 envs: [smax_2s3z, smax_3s_vs_5z, smax_5m_vs_6m]
 seeds: "0-2"
 overrides:
   train_every: 512
   rnn_hidden_dim: 64
-  epsilon_anneal_time: 50000
+  epsilon_anneal_time: 200000
   buffer_unit: episode
   mixing_embed_dim: 32
   hypernet_embed: 64
