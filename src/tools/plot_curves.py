@@ -99,7 +99,7 @@ def plot(curves: Curves, metric: str, out: Path, envs: list[str] = (), lines: li
             ax.fill_between(steps, p25, p75, color=colours[name], alpha=0.25, linewidth=0)
         seeds = sorted({len(runs) for runs in curves[env].values()})
         count = str(seeds[0]) if len(seeds) == 1 else f"{seeds[0]}-{seeds[-1]}"
-        ax.set_title(f"{env} ({count} seeds)")
+        ax.set_title(f"{env} ({count} seed{'' if count == '1' else 's'})")
         ax.set_xlabel("env steps")
         ax.grid(alpha=0.3)
     axes[0, 0].set_ylabel(metric)
