@@ -21,7 +21,7 @@ def rebuilders(scheme: dict[str, dict[str, Any]]) -> list[Any]:
 def rebuild_fields(rebuilder: Any, data: dict[str, torch.Tensor], device: torch.device) -> dict[str, torch.Tensor]:
     """The fields ``rebuilder`` makes from the snapshot fields of ``data`` (``[rows, T, *shape]``
     each, their scheme dtypes), as ``[rows, T, *shape]`` float32 tensors on ``device``."""
-    lead = next(iter(data[field] for field in rebuilder.fields)).shape[:2]
+    lead = data[next(iter(rebuilder.fields))].shape[:2]
     snapshot = {field: data[field].reshape(lead.numel(), *data[field].shape[2:]).cpu().numpy()
                 for field in rebuilder.fields}
     return {field: torch.from_numpy(value).reshape(*lead, *value.shape[1:]).to(device)

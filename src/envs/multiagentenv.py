@@ -86,9 +86,10 @@ class MultiAgentEnv(ABC):
       - ``get_env_info()`` holds ``n_agents, n_actions, obs_shape, state_shape,
         episode_limit`` (plus env-specific extras such as ``action_names``). An env whose
         obs and state are a function of a compact per-slot snapshot of its world adds
-        ``unit_snapshot``: a ``UnitSnapshotRebuilder``, and implements ``get_unit_snapshot()``
-        (the replay buffer then stores the snapshot instead of obs and state:
-        ``buffer_obs_dtype: units``).
+        ``unit_snapshot``: a ``UnitSnapshotRebuilder``, and implements ``get_unit_snapshot()``,
+        the current situation's ``{field: [B, *shape]}`` of the rebuilder's ``fields`` (the
+        replay buffer then stores the snapshot instead of obs and state: ``buffer_obs_dtype:
+        units``; preflight refuses that key for an env without a rebuilder).
 
     An action that is unavailable, out of range or of the wrong shape raises ``ValueError``
     naming the env index, the agent and the action (see ``check_actions``).
@@ -123,11 +124,6 @@ class MultiAgentEnv(ABC):
     def get_env_info(self) -> dict[str, Any]:
         """Sizes the learner needs: n_agents, n_actions, obs_shape, state_shape, episode_limit."""
 
-    def get_unit_snapshot(self) -> dict[str, np.ndarray]:
-        """The current situation's snapshot ``{field: [B, *shape]}``, the fields of
-        ``get_env_info()["unit_snapshot"].fields`` (only envs that declare one)."""
-        raise NotImplementedError(f"{type(self).__name__} declares no unit_snapshot in get_env_info()")
-
     def close(self) -> None:
         """Release resources (windows, subprocesses)."""
 
@@ -150,7 +146,7 @@ class MultiAgentEnv(ABC):
 
 
 class UnitSnapshotRebuilder(ABC):
-    """Static per-env data that turns the snapshots of ``MultiAgentEnv.get_unit_snapshot`` back
+    """Static per-env data that turns the snapshots of an env's ``get_unit_snapshot()`` back
     into the batch fields they determine, so that a replay buffer can store the snapshot alone.
 
     ``fields``: ``{name: (shape per slot, numpy dtype)}`` of the snapshot; ``rebuilds``:

@@ -49,12 +49,15 @@ class SMAXRebuilder(UnitSnapshotRebuilder):
             TAKEN: ((1,), np.dtype(np.uint8)),
         }
         self.rebuilds = {"obs": (world.num_allies, world.obs_dim), "state": (world.state_dim,)}
+        self._taken = np.ones((0, 1), dtype=np.uint8)
 
     def snapshot(self, state: SMAXState) -> dict[str, np.ndarray]:
         """The snapshot ``{field: [B, *shape]}`` of a (canonical) state: views of its arrays
         (valid until the env writes the next step into them) plus the taken flags."""
         out = {name: getattr(state, name) for name in self.fields if name != TAKEN}
-        out[TAKEN] = np.ones((state.batch_size, 1), dtype=np.uint8)
+        if len(self._taken) != state.batch_size:  # kept: the runner copies it, every step
+            self._taken = np.ones((state.batch_size, 1), dtype=np.uint8)
+        out[TAKEN] = self._taken
         return out
 
     def rebuild(self, snapshot: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
