@@ -79,6 +79,7 @@ option_value_loss: advantage   # advantage: Psi mixes A^i = Q_Omega^i - max Q_Om
 kappa: 0.1                     # softmax temperature of the option distributions in L_lambda (eq. 4)
 beta_omega: 1.0                # weight of L_Omega in the total loss (eq. 7)
 beta_lambda: 0.1               # weight of the KL regulariser L_lambda (eq. 7); 0 = no regulariser (fig. 6 ablation)
+option_trunk_grad: false       # false: L_Omega, L_lambda train the option head and Psi only (eq. 7's L(Psi)); true: also the GRU trunk
 option_trace_episodes: 0       # test episodes per test phase dumped to results/option_traces/<token>/<t_env>.csv; 0 = off
 
 # --- LDSA --- (agent: src/modules/agents/ldsa_agent.py, losses: src/learners/ldsa_learner.py, docs/ldsa.md)

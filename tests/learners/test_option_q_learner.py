@@ -296,25 +296,43 @@ def test_option_values_learn_which_option_earns_the_reward(mixer):
 def grads_after(learner, batch, term):
     learner.optimiser.zero_grad()
     learner.compute_losses(batch)[0][term].backward()
-    named = {"action_head": learner.mac.agent.fc2, "option_head": learner.mac.agent.fc_option,
-             "trunk": learner.mac.agent.rnn, "phi": learner.mixer, "psi": learner.option_mixer}
-    return {name: sum(float(p.grad.abs().sum()) if p.grad is not None else 0.0 for p in module.parameters())
-            for name, module in named.items()}
+    agent = learner.mac.agent
+    named = {"action_head": [agent.fc2], "option_head": [agent.fc_option], "trunk": [agent.fc1, agent.rnn],
+             "phi": [learner.mixer], "psi": [learner.option_mixer]}
+    return {name: sum(float(p.grad.abs().sum()) if p.grad is not None else 0.0
+                      for module in modules for p in module.parameters())
+            for name, modules in named.items()}
 
 
-def test_gradient_routing():
+@pytest.mark.parametrize("option_trunk_grad", [False, True])
+def test_gradient_routing(option_trunk_grad):
+    """Eq. 7 (L_TD(theta) + L_Omega(Psi) + L_lambda(Psi)): by default only L_TD reaches the trunk;
+    ``option_trunk_grad`` lets the option terms reach it too."""
     torch.manual_seed(4)
-    learner, *rest = make_learner()
+    learner, *rest = make_learner(option_trunk_grad=option_trunk_grad)
     batch = make_batch(*rest)
     td = grads_after(learner, batch, "loss_td")
     assert td["option_head"] == 0.0 and td["psi"] == 0.0
     assert td["action_head"] > 0 and td["trunk"] > 0 and td["phi"] > 0
     omega = grads_after(learner, batch, "loss_omega")
     assert omega["action_head"] == 0.0 and omega["phi"] == 0.0
-    assert omega["option_head"] > 0 and omega["trunk"] > 0 and omega["psi"] > 0
+    assert omega["option_head"] > 0 and omega["psi"] > 0
+    assert (omega["trunk"] > 0) == option_trunk_grad
     kl = grads_after(learner, batch, "loss_lambda")
     assert kl["action_head"] == 0.0 and kl["phi"] == 0.0 and kl["psi"] == 0.0
-    assert kl["option_head"] > 0 and kl["trunk"] > 0
+    assert kl["option_head"] > 0
+    assert (kl["trunk"] > 0) == option_trunk_grad
+
+
+def test_option_trunk_grad_changes_no_value():
+    """The detached trunk only stops gradients: every loss and statistic is the same."""
+    values = []
+    for flag in (False, True):
+        torch.manual_seed(4)
+        learner, *rest = make_learner(option_trunk_grad=flag)
+        terms, stats = learner.compute_losses(make_batch(*rest))
+        values.append(({k: v.item() for k, v in terms.items()}, stats))
+    assert values[0] == values[1]
 
 
 def test_train_logs_each_term_and_loss_falls():

@@ -20,13 +20,19 @@ class OptionRNNAgent(RNNAgent):
 
     ``forward(inputs [B*N, T, input_dim], hidden [1, B*N, H], starts [B*N, T] | None)`` ->
     ``AgentOutput(q [B*N, T, n_options, n_actions], hidden, option_q [B*N, T, n_options])``.
+
+    With ``option_trunk_grad`` False (the default, eq. 7's reading in docs/diomix.md) the option
+    head reads h without its gradient: L_Omega and L_lambda train the option head (and Psi), and
+    only L_TD shapes the trunk. The values are the same either way.
     """
 
     kind = "options"
 
-    def __init__(self, input_shape: int, n_actions: int, hidden_dim: int, init_scale: float = 1.0, n_options: int = 4):
+    def __init__(self, input_shape: int, n_actions: int, hidden_dim: int, init_scale: float = 1.0, n_options: int = 4,
+                 option_trunk_grad: bool = False):
         super().__init__(input_shape, n_actions, hidden_dim, init_scale)
         self.n_options = n_options
+        self.option_trunk_grad = option_trunk_grad
         self.n_actions = n_actions
         self.fc2 = nn.Linear(hidden_dim, n_options * n_actions)
         self.fc_option = nn.Linear(hidden_dim, n_options)
@@ -37,4 +43,5 @@ class OptionRNNAgent(RNNAgent):
                 test_mode: bool = False, generator: torch.Generator | None = None) -> AgentOutput:
         h, hidden = self.encode(inputs, hidden, starts)
         q_actions = self.fc2(h).view(*h.shape[:-1], self.n_options, self.n_actions)
-        return AgentOutput(q_actions, hidden, option_q=self.fc_option(h))
+        option_q = self.fc_option(h if self.option_trunk_grad else h.detach())
+        return AgentOutput(q_actions, hidden, option_q=option_q)
