@@ -2,6 +2,7 @@
 
     python src/tools/collect.py [--results results] [--out results/collected] [--keys beta_lambda,...]
         [--metrics test_option_duration_mean,...] [--last 3] [--archive docs/results/GRID.json]
+        [--envs smax_2s3z,smax_3s_vs_5z]
 
 ``runs.csv`` has one row per logged value: alg, env, map, seed, t_env, metric, value, run (the
 sacred dir relative to results/sacred), then one column per *variant key*: a config key whose
@@ -19,6 +20,9 @@ With ``--archive FILE`` (``utils/run_archive.py``) the runs FILE holds count as 
 FILE is rewritten to hold every run counted (their ``test_*`` metrics): a grid that spans
 machines which do not keep their results folder grows its archive session by session, and the
 figures and tables come from the archive alone (``--results`` may then hold no runs).
+``--envs`` (env labels, the folder names of ``results/sacred/``: ``smax_2s3z``, ``mpe_spread``)
+collects only the runs of those envs from ``--results``, so that one results folder can feed one
+archive per figure; an archive's own runs always count.
 """
 from __future__ import annotations
 
@@ -37,6 +41,7 @@ SRC_DIR = Path(__file__).resolve().parents[1]
 if str(SRC_DIR) not in sys.path:
     sys.path.insert(0, str(SRC_DIR))
 
+from runs.names import env_label  # noqa: E402
 from utils.run_archive import ArchiveError, ArchivedRun, read_archive, write_archive  # noqa: E402
 from utils.run_records import STALE_AFTER_S, record_status, record_token, utc_now, with_predecessors  # noqa: E402
 
@@ -232,6 +237,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="minutes without a heartbeat after which a RUNNING record counts as DEAD")
     parser.add_argument("--archive", type=Path, default=None,
                         help="a run archive (JSON) whose runs count too, rewritten to hold every run counted")
+    parser.add_argument("--envs", default="",
+                        help="comma-separated env labels (e.g. smax_2s3z,mpe_spread): collect only their runs from RESULTS")
     args = parser.parse_args(argv)
     if args.last < 1:
         print(f"--last must be >= 1, got {args.last}", file=sys.stderr)
@@ -244,11 +251,14 @@ def main(argv: list[str] | None = None) -> int:
         print(err, file=sys.stderr)
         return 2
     records, others = read_records(args.results, args.dead_after * 60)
+    envs = {e for e in args.envs.split(",") if e}
+    if envs:
+        records = [r for r in records if env_label(r.config) in envs]
     if others:
         print(describe_others(others, args.dead_after * 60), file=sys.stderr)
     if not records and not archived:
-        print(f"no completed runs under {args.results / 'sacred'}" + (f" or in {args.archive}" if args.archive else ""),
-              file=sys.stderr)
+        print(f"no completed runs under {args.results / 'sacred'}" + (f" of envs {args.envs}" if envs else "")
+              + (f" or in {args.archive}" if args.archive else ""), file=sys.stderr)
         return 1
     keys = variant_keys(archived + records, [k for k in args.keys.split(",") if k])
     # Archived records first: where the archive and results hold the same run, the newer wins.

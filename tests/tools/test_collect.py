@@ -167,6 +167,21 @@ def test_an_archive_carries_runs_across_machines_that_lose_their_results(tmp_pat
     assert len(json.loads(archive.read_text())["runs"]) == 2
 
 
+def test_envs_picks_the_runs_of_one_figure_and_keeps_the_archive(results, tmp_path, capsys):
+    """One results folder, two figures: --envs collects (and archives) only the runs of its envs;
+    the archive's runs of other envs stay."""
+    archive = tmp_path / "fig3.json"
+    out = tmp_path / "fig3"
+    assert main(["--results", str(results), "--out", str(out), "--archive", str(archive), "--envs", "mpe_spread"]) == 0
+    assert {(r["alg"], r["env"]) for r in read(out / "runs.csv")} == {("vdn", "mpe_spread")}
+    assert len(json.loads(archive.read_text())["runs"]) == 2
+    assert main(["--results", str(results), "--out", str(out), "--archive", str(archive), "--envs", "smax_3m"]) == 0
+    assert {(r["alg"], r["env"]) for r in read(out / "runs.csv")} == {
+        ("qmix", "smax"), ("diomix", "smax"), ("vdn", "mpe_spread")}
+    assert main(["--results", str(results), "--out", str(out), "--envs", "smax_2s3z"]) == 1
+    assert "no completed runs under" in capsys.readouterr().err
+
+
 def test_a_broken_archive_exits_2_and_is_left_as_it_is(results, tmp_path, capsys):
     archive = tmp_path / "grid.json"
     archive.write_text('{"format": "something else"}')
