@@ -126,14 +126,16 @@ def describe_others(others: dict[str, list[str]], stale_after_s: float) -> str:
 
 
 def variant_keys(records: list[Record], extra: list[str] = ()) -> list[str]:
-    """Config keys whose value differs within some (alg, env, map) group, plus ``extra``."""
+    """Config keys whose value differs within some (alg, env, map) group, plus ``extra``. A run
+    recorded before a key existed (its config lacks it) differs from none: as a sweep matches
+    records (``tools.sweep_plan.configs_agree``), only the keys both configs have count."""
     groups: dict[tuple, list[dict]] = {}
     for record in records:
         groups.setdefault(record.identity, []).append(record.flat_config)
     keys = set(extra)
     for configs in groups.values():
         for key in set().union(*configs) - NOT_VARIANTS:
-            if len({json.dumps(c.get(key), sort_keys=True) for c in configs}) > 1:
+            if len({json.dumps(c[key], sort_keys=True) for c in configs if key in c}) > 1:
                 keys.add(key)
     return sorted(keys)
 

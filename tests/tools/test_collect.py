@@ -182,6 +182,23 @@ def test_envs_picks_the_runs_of_one_figure_and_keeps_the_archive(results, tmp_pa
     assert "no completed runs under" in capsys.readouterr().err
 
 
+def test_a_key_added_after_some_runs_makes_no_variant(tmp_path):
+    """Seeds 0-1 ran before ``new_key`` existed, seed 2 after: one group of 3 seeds, no column.
+    A key whose present values differ still splits, the runs without it apart."""
+    results = tmp_path / "results"
+    for seed in (0, 1):
+        write_run(results, seed + 1, "qmix", "smax", seed, [float(seed)], env_args=SMAX_ARGS)
+    write_run(results, 3, "qmix", "smax", 2, [2.0], env_args=SMAX_ARGS, new_key=False)
+    out = tmp_path / "out"
+    assert main(["--results", str(results), "--out", str(out)]) == 0
+    (summary,) = read(out / "summary.csv")
+    assert summary["seeds"] == "3" and "new_key" not in summary
+    write_run(results, 4, "qmix", "smax", 3, [3.0], env_args=SMAX_ARGS, new_key=True)
+    assert main(["--results", str(results), "--out", str(out)]) == 0
+    assert sorted((r["new_key"], r["seeds"]) for r in read(out / "summary.csv")) == [("", "2"), ("false", "1"),
+                                                                                     ("true", "1")]
+
+
 def test_a_broken_archive_exits_2_and_is_left_as_it_is(results, tmp_path, capsys):
     archive = tmp_path / "grid.json"
     archive.write_text('{"format": "something else"}')
