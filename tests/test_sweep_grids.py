@@ -37,7 +37,7 @@ def test_figure2_is_the_papers_maps_and_algs_at_one_budget():
     assert {c["name"] for _, c in runs} == {"diomix_quick", "ldsa", "qmix", "vdn"}
     assert {s.seed for s, _ in runs} == {0, 1, 2} and len(runs) == 36
     assert {(c["t_max"], c["train_every"], c["batch_size"], c["buffer_unit"], c["epsilon_anneal_time"])
-            for _, c in runs} == {(1_000_000, 512, 32, "episode", 200_000)}
+            for _, c in runs} == {(2_000_000, 512, 32, "episode", 200_000)}
 
 
 def test_figure3_runs_the_papers_full_mpe_budget():

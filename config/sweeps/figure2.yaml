@@ -6,8 +6,10 @@
 # 32 sampled: the replay ratio of the paper's Table 1 rows, 32 chunks of 128 per 1024 steps) and
 # a short anneal. The learner is almost all of a run's time (an update on 32 x ~60-slot episodes
 # costs 0.1-0.9 s here, LDSA the most), so the update cadence sets the budget: at the quick
-# start's update every 64 steps the 36 runs took about 17 hours of this machine, at 512 about 7
-# (docs/reproduce.md, "Why these rows"). diomix_quick keeps its beta_lambda 0.001. Epsilon
+# start's update every 64 steps the 36 runs took about 17 hours of this machine; at 512 the whole
+# grid at 1e6 env steps took 2.6 hours, so 2e6 steps fit the 6 hours (about 5.2; docs/reproduce.md,
+# "The budget, measured"). A run finished at 1e6 continues from its last checkpoint, as the token
+# leaves t_max out. diomix_quick keeps its beta_lambda 0.001. Epsilon
 # anneals over 200k steps, about 390 updates: PyMARL's 50k at an update per episode and
 # JaxMARL's 10 % of 1e7 steps both leave 800-1000 updates before the policy turns greedy, 50k
 # here would leave 100, and on 2s3z runs greedy on a barely trained net walk into the walls
@@ -22,7 +24,7 @@ overrides:
   buffer_unit: episode
   mixing_embed_dim: 32
   hypernet_embed: 64
-  t_max: 1000000
+  t_max: 2000000
   test_interval: 50000
   test_nepisode: 32
   log_interval: 50000
