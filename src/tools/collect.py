@@ -2,7 +2,7 @@
 
     python src/tools/collect.py [--results results] [--out results/collected] [--keys beta_lambda,...]
         [--metrics test_option_duration_mean,...] [--last 3] [--archive docs/results/GRID.json]
-        [--envs smax_2s3z,smax_3s_vs_5z]
+        [--envs smax_2s3z,smax_3s_vs_5z] [--where t_max=2000000]
 
 ``runs.csv`` has one row per logged value: alg, env, map, seed, t_env, metric, value, run (the
 sacred dir relative to results/sacred), then one column per *variant key*: a config key whose
@@ -11,7 +11,8 @@ figure 6c ablation), plus the ``--keys`` asked for. ``summary.csv`` (also printe
 env, map, variant), the median and 25/75 percentiles over seeds of the final test return and win
 rate (and of any ``--metrics``), a run's final value being the mean of its last ``--last`` test
 phases (default 1). Only COMPLETED training runs count (no ``evaluate=True`` records); where one seed of a
-variant completed more than once, the newest record is kept. A resumed run's metrics are led by
+variant completed more than once, the newest record is kept, as it is of records of one run
+token (a run continued to a larger ``t_max``). A resumed run's metrics are led by
 those of the runs it continues, up to its checkpoint (``utils.run_records.with_predecessors``). The records that do not count are
 listed by status on stderr, a RUNNING record whose heartbeat stopped more than ``--dead-after``
 minutes ago (killed: SIGKILL, the OOM killer, a lost node) as DEAD, apart from the live ones.
@@ -22,7 +23,9 @@ machines which do not keep their results folder grows its archive session by ses
 figures and tables come from the archive alone (``--results`` may then hold no runs).
 ``--envs`` (env labels, the folder names of ``results/sacred/``: ``smax_2s3z``, ``mpe_spread``)
 collects only the runs of those envs from ``--results``, so that one results folder can feed one
-archive per figure; an archive's own runs always count.
+archive per figure; an archive's own runs always count. ``--where KEY=VALUE`` (repeatable,
+dotted for env_args, the value read as YAML) likewise keeps only the runs under ``--results``
+whose config has that value, e.g. one budget of a grid whose runs were continued to a larger one.
 """
 from __future__ import annotations
 
@@ -42,6 +45,7 @@ if str(SRC_DIR) not in sys.path:
     sys.path.insert(0, str(SRC_DIR))
 
 from runs.names import env_label  # noqa: E402
+from tools.sweep_plan import SweepError, parse_override_items  # noqa: E402
 from utils.run_archive import ArchiveError, ArchivedRun, read_archive, write_archive  # noqa: E402
 from utils.run_records import STALE_AFTER_S, record_status, record_token, utc_now, with_predecessors  # noqa: E402
 
@@ -123,6 +127,16 @@ def describe_others(others: dict[str, list[str]], stale_after_s: float) -> str:
         note = f" ({notes[status]})" if status in notes else ""
         lines.append(f"not counted: {len(runs)} {status}{note}{named}")
     return "\n".join(lines)
+
+
+def newest_per_token(records: list[Record]) -> list[Record]:
+    """One record per run token, the newest: a run continued past its ``t_max`` (a resume with a
+    larger one) keeps its token, and its newer record holds the older one's metrics too
+    (``with_predecessors``). Records without a token (runs started by hand) are all kept."""
+    newest: dict[str, Record] = {}
+    for record in sorted(records, key=lambda r: r.start_time):
+        newest[record.token or f"run:{record.run}"] = record
+    return list(newest.values())
 
 
 def variant_keys(records: list[Record], extra: list[str] = ()) -> list[str]:
@@ -241,11 +255,18 @@ def main(argv: list[str] | None = None) -> int:
                         help="a run archive (JSON) whose runs count too, rewritten to hold every run counted")
     parser.add_argument("--envs", default="",
                         help="comma-separated env labels (e.g. smax_2s3z,mpe_spread): collect only their runs from RESULTS")
+    parser.add_argument("--where", action="append", default=[], metavar="KEY=VALUE",
+                        help="collect only the runs from RESULTS whose config has this value (repeatable)")
     args = parser.parse_args(argv)
     if args.last < 1:
         print(f"--last must be >= 1, got {args.last}", file=sys.stderr)
         return 2
     metrics = parse_metrics(args.metrics)
+    try:
+        where = parse_override_items(args.where)
+    except SweepError as err:
+        print(f"--where: {err}", file=sys.stderr)
+        return 2
     out = args.out or args.results / "collected"
     try:
         archived = archived_records(args.archive) if args.archive else []
@@ -256,15 +277,17 @@ def main(argv: list[str] | None = None) -> int:
     envs = {e for e in args.envs.split(",") if e}
     if envs:
         records = [r for r in records if env_label(r.config) in envs]
+    records = [r for r in records if all(k in r.flat_config and r.flat_config[k] == v for k, v in where.items())]
     if others:
         print(describe_others(others, args.dead_after * 60), file=sys.stderr)
     if not records and not archived:
         print(f"no completed runs under {args.results / 'sacred'}" + (f" of envs {args.envs}" if envs else "")
+              + (f" with {', '.join(args.where)}" if where else "")
               + (f" or in {args.archive}" if args.archive else ""), file=sys.stderr)
         return 1
-    keys = variant_keys(archived + records, [k for k in args.keys.split(",") if k])
-    # Archived records first: where the archive and results hold the same run, the newer wins.
-    records = latest_per_seed(archived + records, keys)
+    records = newest_per_token(archived + records)
+    keys = variant_keys(records, [k for k in args.keys.split(",") if k])
+    records = latest_per_seed(records, keys)
     if args.archive:
         write_archive(args.archive, [r.archived() for r in records])
         print(f"archive {args.archive} now holds {len(records)} runs (held {len(archived)})")

@@ -199,6 +199,38 @@ def test_a_key_added_after_some_runs_makes_no_variant(tmp_path):
                                                                                      ("true", "1")]
 
 
+def test_a_run_continued_to_a_larger_t_max_counts_once(tmp_path):
+    """A run finished at t_max 300 (archived), then continued to 600 under the same token: the
+    summary and the archive hold the continued run only, with no t_max column."""
+    results, archive, out = tmp_path / "results", tmp_path / "grid.json", tmp_path / "out"
+    write_run(results, 1, "qmix", "smax", 0, [0.0, 1.0, 2.0], env_args=SMAX_ARGS)
+    token = json.dumps({"token": "qmix_smax_3m_seed0_abc"})
+    (results / "sacred" / "smax_3m" / "qmix" / "1" / "info.json").write_text(token)
+    assert main(["--results", str(results), "--out", str(out), "--archive", str(archive)]) == 0
+    write_run(results, 2, "qmix", "smax", 0, [0.0, 1.0, 2.0, 3.0, 4.0, 5.0], env_args=SMAX_ARGS,
+              start="2026-02-01T00:00:00", t_max=600)
+    (results / "sacred" / "smax_3m" / "qmix" / "2" / "info.json").write_text(token)
+    assert main(["--results", str(results), "--out", str(out), "--archive", str(archive)]) == 0
+    (summary,) = read(out / "summary.csv")
+    assert summary["t_env"] == "600" and float(summary["test_return_median"]) == 5.0 and "t_max" not in summary
+    (entry,) = json.loads(archive.read_text())["runs"]
+    assert entry["config"]["t_max"] == 600
+
+
+def test_where_keeps_one_budget(results, tmp_path, capsys):
+    write_run(results, 8, "qmix", "smax", 0, [0.0, 9.0], env_args=SMAX_ARGS, t_max=200)
+    out = tmp_path / "out"
+    assert main(["--results", str(results), "--out", str(out), "--where", "t_max=200", "--envs", "smax_3m"]) == 0
+    assert {(r["alg"], r["run"]) for r in read(out / "runs.csv")} == {("qmix", "smax_3m/qmix/8")}
+    assert main(["--results", str(results), "--out", str(out), "--where", "env_args.map_name=3m",
+                 "--where", "beta_lambda=0.01"]) == 0
+    assert {r["run"] for r in read(out / "runs.csv")} == {"smax_3m/diomix/3"}
+    assert main(["--results", str(results), "--out", str(out), "--where", "t_max=7"]) == 1
+    assert "with t_max=7" in capsys.readouterr().err
+    assert main(["--results", str(results), "--out", str(out), "--where", "t_max"]) == 2
+    assert "--where: override 't_max' is not of the form key=value" in capsys.readouterr().err
+
+
 def test_a_broken_archive_exits_2_and_is_left_as_it_is(results, tmp_path, capsys):
     archive = tmp_path / "grid.json"
     archive.write_text('{"format": "something else"}')
