@@ -129,6 +129,13 @@ def describe_others(others: dict[str, list[str]], stale_after_s: float) -> str:
     return "\n".join(lines)
 
 
+def selected(record: Record, envs: set[str], where: dict[str, Any]) -> bool:
+    """True when ``record`` is of one of ``envs`` (any when empty) and its config has every
+    ``where`` value (dotted keys for env_args)."""
+    flat = record.flat_config
+    return (not envs or env_label(record.config) in envs) and all(k in flat and flat[k] == v for k, v in where.items())
+
+
 def newest_per_token(records: list[Record]) -> list[Record]:
     """One record per run token, the newest: a run continued past its ``t_max`` (a resume with a
     larger one) keeps its token, and its newer record holds the older one's metrics too
@@ -275,9 +282,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     records, others = read_records(args.results, args.dead_after * 60)
     envs = {e for e in args.envs.split(",") if e}
-    if envs:
-        records = [r for r in records if env_label(r.config) in envs]
-    records = [r for r in records if all(k in r.flat_config and r.flat_config[k] == v for k, v in where.items())]
+    records = [r for r in records if selected(r, envs, where)]
     if others:
         print(describe_others(others, args.dead_after * 60), file=sys.stderr)
     if not records and not archived:
