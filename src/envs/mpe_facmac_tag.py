@@ -28,13 +28,13 @@ OBS_DIM = 4 + 2 * N_LANDMARKS + 2 * N_PREDATORS + 2
 
 
 def _seen(sq_norms: np.ndarray, view_radius: float, variant: str) -> np.ndarray:
-    """Squared norms [K] of one group's relative positions -> which of the K are seen [K] bool.
+    """Squared norms [A, K] of each agent's offsets to one group -> which of the K each sees [A, K].
 
     FACMAC sees each entity within the radius (norm <= radius). JaxMARL takes the norm of the
     whole flattened group, so a group is seen entirely or not at all.
     """
     if variant == "jaxmarl":
-        return np.full(len(sq_norms), sq_norms.sum() <= view_radius**2)
+        return np.broadcast_to(sq_norms.sum(axis=1, keepdims=True) <= view_radius**2, sq_norms.shape)
     return sq_norms <= view_radius**2
 
 
@@ -53,7 +53,7 @@ class FacmacTagScenario(Scenario):
         self.view_radius = view_radius
         self.rng: np.random.Generator | None = None
         # Per agent index, the indices of the other agents (predators and prey), in order.
-        self._others = [np.array([j for j in range(N_PREDATORS + 1) if j != i]) for i in range(N_PREDATORS + 1)]
+        self._others = np.array([[j for j in range(N_PREDATORS + 1) if j != i] for i in range(N_PREDATORS + 1)])
 
     def make_world(self) -> ExtendedWorld:
         world = super().make_world(num_good=1, num_adversaries=N_PREDATORS, num_obstacles=N_LANDMARKS)
@@ -82,22 +82,32 @@ class FacmacTagScenario(Scenario):
         action.c = np.zeros(world.dim_c)
         return action
 
-    def observation(self, agent: ExtendedAgent, world: ExtendedWorld) -> np.ndarray:
+    def observations(self, world: ExtendedWorld) -> np.ndarray:
+        """Every agent's observation at once: [4, 16] float64, agents in world order."""
         n_agents = len(world.agents)
-        i = world.agents.index(agent)
-        rel = np.array([e.state.p_pos for e in world.entities]) - agent.state.p_pos  # [4 + L, 2]
-        sq = np.einsum("kd,kd->k", rel, rel)
-        others = self._others[i]
-        landmarks_seen = _seen(sq[n_agents:], self.view_radius, self.variant)
-        others_seen = _seen(sq[others], self.view_radius, self.variant)
-        obs = np.zeros(OBS_DIM)
-        obs[0:2], obs[2:4] = agent.state.p_vel, agent.state.p_pos
-        obs[4 : 4 + 2 * N_LANDMARKS] = np.where(landmarks_seen[:, None], rel[n_agents:], 0.0).ravel()
-        obs[4 + 2 * N_LANDMARKS : OBS_DIM - 2] = np.where(others_seen[:, None], rel[others], 0.0).ravel()
+        pos = np.array([e.state.p_pos for e in world.entities])  # [4 + L, 2]
+        rel = pos[None, :, :] - pos[:n_agents, None, :]  # rel[i, k] = entity k relative to agent i
+        sq = np.einsum("ikd,ikd->ik", rel, rel)
+        rows = np.arange(n_agents)[:, None]
+        landmarks_seen = _seen(sq[:, n_agents:], self.view_radius, self.variant)  # [4, L]
+        others_seen = _seen(sq[rows, self._others], self.view_radius, self.variant)  # [4, 3]
+        obs = np.zeros((n_agents, OBS_DIM))
+        obs[:, 0:2] = [a.state.p_vel for a in world.agents]
+        obs[:, 2:4] = pos[:n_agents]
+        obs[:, 4 : 4 + 2 * N_LANDMARKS] = np.where(
+            landmarks_seen[..., None], rel[:, n_agents:], 0.0
+        ).reshape(n_agents, -1)
+        obs[:, 4 + 2 * N_LANDMARKS : OBS_DIM - 2] = np.where(
+            others_seen[..., None], rel[rows, self._others], 0.0
+        ).reshape(n_agents, -1)
         # A predator sees the prey's velocity with the prey (the last of its others).
-        if agent.adversary and others_seen[-1]:
-            obs[OBS_DIM - 2 :] = world.agents[N_PREDATORS].state.p_vel
+        prey_seen = others_seen[:N_PREDATORS, -1:]
+        obs[:N_PREDATORS, OBS_DIM - 2 :] = np.where(prey_seen, world.agents[N_PREDATORS].state.p_vel, 0.0)
         return obs
+
+    def observation(self, agent: ExtendedAgent, world: ExtendedWorld) -> np.ndarray:
+        """One agent's observation [16] float64: its row of ``observations``."""
+        return self.observations(world)[world.agents.index(agent)]
 
 
 class _FacmacTagRaw(SimpleEnv):
@@ -105,6 +115,7 @@ class _FacmacTagRaw(SimpleEnv):
 
     def __init__(self, variant: str, view_radius: float, max_cycles: int, render_mode: str | None = None) -> None:
         scenario = FacmacTagScenario(variant, view_radius)
+        self._observed: np.ndarray | None = None  # [4, 16] float32 of the current world state
         super().__init__(
             scenario=scenario,
             world=scenario.make_world(),
@@ -113,6 +124,21 @@ class _FacmacTagRaw(SimpleEnv):
             continuous_actions=False,
         )
         self.metadata["name"] = "facmac_tag"
+
+    # PettingZoo's parallel step calls observe twice per agent between world steps (once in
+    # last(), once for the returned dict); the observations are computed once per world state.
+    def observe(self, agent: str) -> np.ndarray:
+        if self._observed is None:
+            self._observed = self.scenario.observations(self.world).astype(np.float32)
+        return self._observed[self._index_map[agent]].copy()
+
+    def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> None:
+        self._observed = None
+        super().reset(seed=seed, options=options)
+
+    def _execute_world_step(self) -> None:
+        super()._execute_world_step()
+        self._observed = None
 
 
 parallel_env = parallel_wrapper_fn(make_env(_FacmacTagRaw))
