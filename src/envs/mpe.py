@@ -9,13 +9,28 @@ from typing import Any, Callable
 
 import numpy as np
 from mpe2 import simple_spread_v3, simple_tag_v3
+from mpe2._mpe_utils.simple_env import make_env as make_aec_env
 from pettingzoo import ParallelEnv
+from pettingzoo.utils.conversions import parallel_wrapper_fn
 
+from envs.mpe_observe_once import ObserveOncePerWorldState
 from envs.mpe_prey import FleePolicy, PreyPhysics
 from envs.multiagentenv import MultiAgentEnv, check_batch_size, check_int, check_seed, reject_unknown_env_args
 
 # Discrete action order of mpe2's SimpleEnv._set_action: 1 -> u_x=-1, 2 -> +1, 3 -> u_y=-1, 4 -> +1.
 ACTION_NAMES = ["no-op", "left", "right", "down", "up"]
+
+
+class _SpreadRaw(ObserveOncePerWorldState, simple_spread_v3.raw_env):
+    """mpe2's ``simple_spread_v3`` AEC env; each world state's observations are computed once."""
+
+
+class _TagRaw(ObserveOncePerWorldState, simple_tag_v3.raw_env):
+    """mpe2's ``simple_tag_v3`` AEC env; each world state's observations are computed once."""
+
+
+spread_parallel_env = parallel_wrapper_fn(make_aec_env(_SpreadRaw))
+tag_parallel_env = parallel_wrapper_fn(make_aec_env(_TagRaw))
 
 
 def env_seeds(seed: int | None, batch_size: int) -> list[int]:
@@ -229,7 +244,7 @@ class MPESpreadEnv(_MPEBatchEnv):
         self.local_ratio = float(local_ratio)
 
         def make() -> ParallelEnv:
-            return simple_spread_v3.parallel_env(
+            return spread_parallel_env(
                 N=n_agents,
                 local_ratio=self.local_ratio,
                 max_cycles=max_cycles,
@@ -262,7 +277,7 @@ class MPETagEnv(_MPEBatchEnv):
         max_cycles = check_int("max_cycles", max_cycles, 1)
 
         def make() -> ParallelEnv:
-            return simple_tag_v3.parallel_env(
+            return tag_parallel_env(
                 num_good=1,
                 num_adversaries=n_agents,
                 num_obstacles=n_obstacles,

@@ -20,6 +20,7 @@ from pettingzoo.utils.conversions import parallel_wrapper_fn
 
 from envs.mpe import _MPEBatchEnv
 from envs.mpe_facmac_prey import VARIANTS, prey_force
+from envs.mpe_observe_once import ObserveOncePerWorldState
 from envs.multiagentenv import check_int, reject_unknown_env_args
 
 N_PREDATORS, N_LANDMARKS = 3, 2
@@ -110,12 +111,11 @@ class FacmacTagScenario(Scenario):
         return self.observations(world)[world.agents.index(agent)]
 
 
-class _FacmacTagRaw(SimpleEnv):
+class _FacmacTagRaw(ObserveOncePerWorldState, SimpleEnv):
     """The PettingZoo AEC env of one FACMAC tag world (discrete actions)."""
 
     def __init__(self, variant: str, view_radius: float, max_cycles: int, render_mode: str | None = None) -> None:
         scenario = FacmacTagScenario(variant, view_radius)
-        self._observed: np.ndarray | None = None  # [4, 16] float32 of the current world state
         super().__init__(
             scenario=scenario,
             world=scenario.make_world(),
@@ -125,20 +125,10 @@ class _FacmacTagRaw(SimpleEnv):
         )
         self.metadata["name"] = "facmac_tag"
 
-    # PettingZoo's parallel step calls observe twice per agent between world steps (once in
-    # last(), once for the returned dict); the observations are computed once per world state.
-    def observe(self, agent: str) -> np.ndarray:
-        if self._observed is None:
-            self._observed = self.scenario.observations(self.world).astype(np.float32)
-        return self._observed[self._index_map[agent]].copy()
-
-    def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> None:
-        self._observed = None
-        super().reset(seed=seed, options=options)
-
-    def _execute_world_step(self) -> None:
-        super()._execute_world_step()
-        self._observed = None
+    def _observe_all(self) -> dict[str, np.ndarray]:
+        """The four observations of the current world state in one vectorised call."""
+        rows = self.scenario.observations(self.world).astype(np.float32)
+        return {agent.name: row for agent, row in zip(self.world.agents, rows)}
 
 
 parallel_env = parallel_wrapper_fn(make_env(_FacmacTagRaw))

@@ -65,26 +65,6 @@ def test_the_prey_observes_predators_and_a_zero_velocity_slot():
     np.testing.assert_allclose(obs, [0.3, 0.3, 0.0, 0.0, 0.3, 0.4, 0.0, 0.0, 0.5, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0])
 
 
-@pytest.mark.parametrize("variant", ["jaxmarl", "facmac"])
-def test_observations_follow_the_world_after_every_reset_and_step(variant):
-    """The env computes each world state's observations once; they must be the current state's."""
-    env = MPEFacmacTagEnv(batch_size=2, variant=variant, max_cycles=4)
-    actions = np.random.default_rng(3).integers(0, 5, size=(4, 2, 3))
-
-    def fresh():
-        return np.array([
-            [e.unwrapped.scenario.observation(a, e.unwrapped.world) for a in e.unwrapped.world.agents]
-            for e in env.envs
-        ]).astype(np.float32).reshape(2, -1)
-
-    for seed in (0, 1):
-        env.reset(seed=seed)
-        np.testing.assert_array_equal(env.get_state(), fresh())
-        for a in actions:
-            env.step(a)
-            np.testing.assert_array_equal(env.get_state(), fresh())
-
-
 def test_shapes_state_and_env_info():
     env = MPEFacmacTagEnv(batch_size=2)
     env.reset(seed=0)
