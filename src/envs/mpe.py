@@ -9,9 +9,9 @@ from typing import Any, Callable
 
 import numpy as np
 from mpe2 import simple_spread_v3, simple_tag_v3
-from mpe2._mpe_utils.simple_env import make_env as make_aec_env
+from mpe2._mpe_utils.simple_env import SimpleEnv
 from pettingzoo import ParallelEnv
-from pettingzoo.utils.conversions import parallel_wrapper_fn
+from pettingzoo.utils.conversions import aec_to_parallel_wrapper
 
 from envs.mpe_observe_once import ObserveOncePerWorldState
 from envs.mpe_prey import FleePolicy, PreyPhysics
@@ -29,8 +29,24 @@ class _TagRaw(ObserveOncePerWorldState, simple_tag_v3.raw_env):
     """mpe2's ``simple_tag_v3`` AEC env; each world state's observations are computed once."""
 
 
-spread_parallel_env = parallel_wrapper_fn(make_aec_env(_SpreadRaw))
-tag_parallel_env = parallel_wrapper_fn(make_aec_env(_TagRaw))
+def parallel_env_fn(raw_env: type[SimpleEnv]) -> Callable[..., ParallelEnv]:
+    """A constructor of PettingZoo parallel envs: ``aec_to_parallel_wrapper(raw_env(**kwargs))``.
+
+    mpe2's own ``parallel_env`` puts ``AssertOutOfBoundsWrapper`` and ``OrderEnforcingWrapper``
+    between the two. Their checks are ``_MPEBatchEnv``'s own (every action is range-checked,
+    step and the getters require a reset), but every attribute the parallel wrapper reads
+    (agents, rewards, terminations, ... about 50 per env step) passes through both wrappers'
+    ``__getattr__``; without them an env step takes about 2/3 of the time, with the same values.
+    """
+
+    def make(**kwargs: Any) -> ParallelEnv:
+        return aec_to_parallel_wrapper(raw_env(**kwargs))
+
+    return make
+
+
+spread_parallel_env = parallel_env_fn(_SpreadRaw)
+tag_parallel_env = parallel_env_fn(_TagRaw)
 
 
 def env_seeds(seed: int | None, batch_size: int) -> list[int]:

@@ -13,12 +13,11 @@ from typing import Any
 
 import numpy as np
 from mpe2._mpe_utils.core import Action
-from mpe2._mpe_utils.simple_env import SimpleEnv, make_env
+from mpe2._mpe_utils.simple_env import SimpleEnv
 from mpe2.simple_tag.simple_tag import ExtendedAgent, ExtendedWorld, Scenario
 from pettingzoo import ParallelEnv
-from pettingzoo.utils.conversions import parallel_wrapper_fn
 
-from envs.mpe import _MPEBatchEnv
+from envs.mpe import _MPEBatchEnv, parallel_env_fn
 from envs.mpe_facmac_prey import VARIANTS, prey_force
 from envs.mpe_observe_once import ObserveOncePerWorldState
 from envs.multiagentenv import check_int, reject_unknown_env_args
@@ -131,7 +130,7 @@ class _FacmacTagRaw(ObserveOncePerWorldState, SimpleEnv):
         return {agent.name: row for agent, row in zip(self.world.agents, rows)}
 
 
-parallel_env = parallel_wrapper_fn(make_env(_FacmacTagRaw))
+parallel_env = parallel_env_fn(_FacmacTagRaw)
 
 
 class MPEFacmacTagEnv(_MPEBatchEnv):
