@@ -10,9 +10,10 @@ value differs between runs of the same (alg, env, map), seed aside (e.g. ``beta_
 figure 6c ablation), plus the ``--keys`` asked for. ``summary.csv`` (also printed) has, per (alg,
 env, map, variant), the median and 25/75 percentiles over seeds of the final test return and win
 rate (and of any ``--metrics``), a run's final value being the mean of its last ``--last`` test
-phases (default 1). Only COMPLETED training runs count (no ``evaluate=True`` records); where one seed of a
-variant completed more than once, the newest record is kept, as it is of records of one run
-token (a run continued to a larger ``t_max``). A resumed run's metrics are led by
+phases (default 1); ``summary.md`` holds it as a Markdown table, the tables of docs/reproduce.md
+(``tools/summary_table.py``). Only COMPLETED training runs count (no ``evaluate=True`` records);
+where one seed of a variant completed more than once, the newest record is kept, as it is of
+records of one run token (a run continued to a larger ``t_max``). A resumed run's metrics are led by
 those of the runs it continues, up to its checkpoint (``utils.run_records.with_predecessors``). The records that do not count are
 listed by status on stderr, a RUNNING record whose heartbeat stopped more than ``--dead-after``
 minutes ago (killed: SIGKILL, the OOM killer, a lost node) as DEAD, apart from the live ones.
@@ -45,6 +46,7 @@ if str(SRC_DIR) not in sys.path:
     sys.path.insert(0, str(SRC_DIR))
 
 from runs.names import env_label  # noqa: E402
+from tools.summary_table import markdown_table  # noqa: E402
 from tools.sweep_plan import SweepError, parse_override_items  # noqa: E402
 from utils.run_archive import ArchiveError, ArchivedRun, read_archive, write_archive  # noqa: E402
 from utils.run_records import STALE_AFTER_S, record_status, record_token, utc_now, with_predecessors  # noqa: E402
@@ -301,8 +303,10 @@ def main(argv: list[str] | None = None) -> int:
         f"{short}_{stat}" for short in metrics for stat in ("median", "p25", "p75")]
     summary_rows = summarise(records, keys, metrics, args.last)
     summary = write_csv(out / "summary.csv", summary_rows, summary_columns)
+    table = out / "summary.md"
+    table.write_text(markdown_table(summary_rows, keys, list(metrics)))
     print(format_table(summary_rows, summary_columns))
-    print(f"\n{len(records)} runs -> {runs} and {summary}")
+    print(f"\n{len(records)} runs -> {runs}, {summary} and {table}")
     return 0
 
 

@@ -78,6 +78,10 @@ def test_tidy_csv_and_summary(results, tmp_path, capsys):
     assert float(summary[("diomix", "0.01")]["test_return_median"]) == 2.0
     printed = capsys.readouterr().out
     assert "test_return_median" in printed and "3.000" in printed and "runs.csv" in printed
+    table = (out / "summary.md").read_text().splitlines()
+    assert table[0] == "| task | alg | beta_lambda | seeds | test_return | test_won |"
+    assert "| 3m | qmix |  | 5 | 3.0 [2.0, 4.0] | 0.30 [0.20, 0.40] |" in table
+    assert "| mpe_spread | vdn |  | 2 | -35.0 [-37.5, -32.5] | - |" in table
 
 
 def test_keys_adds_columns_and_default_out(results):
