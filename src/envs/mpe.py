@@ -13,6 +13,7 @@ from mpe2._mpe_utils.simple_env import SimpleEnv
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import aec_to_parallel_wrapper
 
+from envs.mpe_contact_forces import VectorisedContactForces
 from envs.mpe_observe_once import ObserveOncePerWorldState
 from envs.mpe_prey import FleePolicy, PreyPhysics
 from envs.multiagentenv import MultiAgentEnv, check_batch_size, check_int, check_seed, reject_unknown_env_args
@@ -22,11 +23,16 @@ ACTION_NAMES = ["no-op", "left", "right", "down", "up"]
 
 
 class _SpreadRaw(ObserveOncePerWorldState, simple_spread_v3.raw_env):
-    """mpe2's ``simple_spread_v3`` AEC env; each world state's observations are computed once."""
+    """mpe2's ``simple_spread_v3`` AEC env; each world state's observations are computed once.
+
+    Its contact forces stay mpe2's: only its 3 agent pairs collide (landmarks do not), and for
+    the other 12 pairs mpe2 returns at once, so ``contact_forces`` would gain about 3 µs a step.
+    """
 
 
-class _TagRaw(ObserveOncePerWorldState, simple_tag_v3.raw_env):
-    """mpe2's ``simple_tag_v3`` AEC env; each world state's observations are computed once."""
+class _TagRaw(ObserveOncePerWorldState, VectorisedContactForces, simple_tag_v3.raw_env):
+    """mpe2's ``simple_tag_v3`` AEC env; each world state's observations are computed once,
+    and the contact forces of a world step in one vectorised call."""
 
 
 def parallel_env_fn(raw_env: type[SimpleEnv]) -> Callable[..., ParallelEnv]:

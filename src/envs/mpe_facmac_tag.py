@@ -19,6 +19,7 @@ from pettingzoo import ParallelEnv
 
 from envs.mpe import _MPEBatchEnv, parallel_env_fn
 from envs.mpe_facmac_prey import VARIANTS, prey_force
+from envs.mpe_contact_forces import VectorisedContactForces
 from envs.mpe_observe_once import ObserveOncePerWorldState
 from envs.multiagentenv import check_int, reject_unknown_env_args
 
@@ -110,7 +111,7 @@ class FacmacTagScenario(Scenario):
         return self.observations(world)[world.agents.index(agent)]
 
 
-class _FacmacTagRaw(ObserveOncePerWorldState, SimpleEnv):
+class _FacmacTagRaw(ObserveOncePerWorldState, VectorisedContactForces, SimpleEnv):
     """The PettingZoo AEC env of one FACMAC tag world (discrete actions)."""
 
     def __init__(self, variant: str, view_radius: float, max_cycles: int, render_mode: str | None = None) -> None:
