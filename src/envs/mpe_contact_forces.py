@@ -14,18 +14,26 @@ from typing import Any
 import numpy as np
 
 
-def contact_forces(world: Any, p_force: list[Any]) -> list[Any]:
-    """``World.apply_environment_force`` of mpe2, vectorised over entity pairs.
+def colliding_pairs(world: Any) -> list[tuple[int, int]]:
+    """The entity index pairs (a, b), a < b, that both collide, in mpe2's loop order.
+
+    ``collide`` is set when an mpe2 world is made and never changed, so an env computes this once.
+    """
+    entities = world.entities
+    n = len(entities)
+    return [(a, b) for a in range(n) if entities[a].collide for b in range(a + 1, n) if entities[b].collide]
+
+
+def contact_forces(world: Any, pairs: list[tuple[int, int]], p_force: list[Any]) -> list[Any]:
+    """``World.apply_environment_force`` of mpe2, vectorised over the colliding ``pairs``.
 
     ``p_force`` [n_entities] holds each entity's force so far (an array [dim_p], or None); every
     movable entity of a colliding pair gets the pair's soft contact force added, as in mpe2:
     ``contact_force * delta / dist * logaddexp(0, -(dist - dist_min) / margin) * margin``.
     """
-    entities = world.entities
-    n = len(entities)
-    pairs = [(a, b) for a in range(n) if entities[a].collide for b in range(a + 1, n) if entities[b].collide]
     if not pairs:
         return p_force
+    entities = world.entities
     first, second = np.array(pairs).T
     pos = np.array([e.state.p_pos for e in entities])
     size = np.array([e.size for e in entities])
@@ -50,4 +58,4 @@ class VectorisedContactForces:
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
-        self.world.apply_environment_force = functools.partial(contact_forces, self.world)
+        self.world.apply_environment_force = functools.partial(contact_forces, self.world, colliding_pairs(self.world))

@@ -18,8 +18,8 @@ from mpe2.simple_tag.simple_tag import ExtendedAgent, ExtendedWorld, Scenario
 from pettingzoo import ParallelEnv
 
 from envs.mpe import _MPEBatchEnv, parallel_env_fn
-from envs.mpe_facmac_prey import VARIANTS, prey_force
 from envs.mpe_contact_forces import VectorisedContactForces
+from envs.mpe_facmac_prey import VARIANTS, prey_force
 from envs.mpe_observe_once import ObserveOncePerWorldState
 from envs.multiagentenv import check_int, reject_unknown_env_args
 

@@ -6,7 +6,7 @@ import pytest
 from mpe2._mpe_utils.core import World
 
 from envs.mpe import MPESpreadEnv, MPETagEnv
-from envs.mpe_contact_forces import contact_forces
+from envs.mpe_contact_forces import colliding_pairs, contact_forces
 from envs.mpe_facmac_tag import MPEFacmacTagEnv
 
 ENVS = {
@@ -46,7 +46,7 @@ def test_forces_equal_mpe2s_on_crowded_random_worlds(name):
         for e in world.entities:  # a small box, so that most entities overlap some other one
             e.state.p_pos = rng.uniform(-0.3, 0.3, size=2)
         forces = random_forces(world, rng)
-        ours = contact_forces(world, list(forces))
+        ours = contact_forces(world, colliding_pairs(world), list(forces))
         assert_same_forces(ours, World.apply_environment_force(world, list(forces)))
         touching += any(a is not None and not np.allclose(a, f) for a, f in zip(ours, forces) if f is not None)
     assert touching > 100  # contacts moved agents in most of the worlds
@@ -59,7 +59,8 @@ def test_an_entity_with_no_force_yet_gets_the_contact_force_alone(name):
     forces = [None] * len(world.entities)
     for e in world.entities:
         e.state.p_pos = rng.uniform(-0.1, 0.1, size=2)
-    assert_same_forces(contact_forces(world, list(forces)), World.apply_environment_force(world, list(forces)))
+    ours = contact_forces(world, colliding_pairs(world), list(forces))
+    assert_same_forces(ours, World.apply_environment_force(world, list(forces)))
 
 
 @pytest.mark.parametrize("name", ["tag_flee", "facmac_tag"])
