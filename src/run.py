@@ -51,7 +51,7 @@ def run(sacred_run, config: dict[str, Any]) -> dict[str, float]:
         logger.setup_tb(Path(config["local_results_path"]) / "tb_logs" / token, purge_step=runner.t_env or None)
     try:
         if config["evaluate"]:
-            return evaluate(runner, logger)
+            return evaluate(runner, logger, token)
         if not config["save_model"]:
             return train(job)
         with run_lock(job.models_dir):
@@ -61,9 +61,10 @@ def run(sacred_run, config: dict[str, Any]) -> dict[str, float]:
         logger.close()
 
 
-def evaluate(runner, logger: Logger) -> dict[str, float]:
-    """Run ``test_nepisode`` greedy episodes once, log and print their stats."""
-    stats = run_test(runner, logger)
+def evaluate(runner, logger: Logger, token: str) -> dict[str, float]:
+    """Run ``test_nepisode`` greedy episodes once, log and print their stats; with
+    ``option_trace_episodes`` > 0 the traces go to ``option_traces/<token>/<loaded step>.csv``."""
+    stats = run_test(runner, logger, token)
     logger.print_recent_stats(f"evaluation at t_env {runner.t_env}")
     return stats
 

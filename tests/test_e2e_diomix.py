@@ -45,3 +45,25 @@ def test_diomix_learns_the_counting_env(tmp_path, counting_env_cli):
     assert metrics["test_return_mean"]["values"][-1] >= 9.0
     assert json.loads(next((results / "option_traces").iterdir()).joinpath("action_names.json").read_text()) == \
         ["a0", "a1", "a2"]
+
+
+@pytest.mark.slow
+def test_evaluate_writes_the_option_traces_of_a_checkpoint(tmp_path, counting_env_cli):
+    """``evaluate=True`` on a trained checkpoint with ``option_trace_episodes`` writes the traces
+    that figures 4 and 5 are drawn from, named by the loaded step under the evaluation's token."""
+    results = tmp_path / "results"
+    tiny = [arg for arg in TINY if not arg.startswith(("save_model=", "option_trace_episodes="))]
+    common = ["--config=diomix", "--env-config=counting", "with", *tiny, f"local_results_path={results}"]
+    assert main([*common, "save_model_interval=150"]) == 0
+    assert not (results / "option_traces").exists()
+    (model_dir,) = (results / "models").iterdir()
+    last_step = max(int(p.name) for p in model_dir.iterdir() if p.name.isdigit())
+
+    assert main([*common, "evaluate=True", f"checkpoint_path={model_dir}", "option_trace_episodes=1"]) == 0
+    (trace_dir,) = (results / "option_traces").iterdir()
+    assert [p.name for p in trace_dir.glob("*.csv")] == [f"{last_step}.csv"]
+    with open(trace_dir / f"{last_step}.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert sorted((row["agent"], int(row["t"])) for row in rows) == [(a, t) for a in "01" for t in range(5)]
+    assert {row["episode"] for row in rows} == {"0"}
+    assert plot_main([str(trace_dir / f"{last_step}.csv")]) == 0
