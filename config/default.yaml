@@ -26,6 +26,7 @@ test_nepisode: 32              # greedy episodes per test phase
 log_interval: 10000            # env transitions between console summaries
 runner_log_interval: 10000     # env transitions between runner stat logs
 learner_log_interval: 10000    # env transitions between learner stat logs
+log_diagnostics: false         # true: each learner log also logs diag_* stats: every loss term's gradient per parameter group and its share of the step (learners/grad_diagnostics.py), and the learner's own (DIOMIX: option value spread, entropy, greedy switches)
 
 # --- replay ---
 buffer_size: 5000              # capacity, in rows (episodes or chunks, see buffer_unit)
@@ -76,10 +77,12 @@ option_epsilon_finish: null    # null: the same as epsilon_finish
 option_epsilon_anneal_time: null  # null: the same as epsilon_anneal_time
 option_mixer: ""               # Psi, the mixer of the option values: "" = `mixer`, with vdn -> vdn_state (VDN + V(s))
 option_value_loss: advantage   # advantage: Psi mixes A^i = Q_Omega^i - max Q_Omega^i (eq. 3) | q: Psi mixes Q_Omega^i (fig. 7 ablation)
+option_target: stored          # eq. 3's omega_{t+1}: stored (the option the agent ran, SARSA-like) | greedy (argmax of the target's Q_Omega)
 kappa: 0.1                     # softmax temperature of the option distributions in L_lambda (eq. 4)
 beta_omega: 1.0                # weight of L_Omega in the total loss (eq. 7)
 beta_lambda: 0.1               # weight of the KL regulariser L_lambda (eq. 7); 0 = no regulariser (fig. 6 ablation)
-option_trunk_grad: false       # false: L_Omega, L_lambda train the option head and Psi only (eq. 7's L(Psi)); true: also the GRU trunk
+option_trunk_grad: false       # config/algs/diomix.yaml sets DIOMIX's: true, all three terms train the GRU trunk | false: L_Omega, L_lambda stop at it (an ablation)
+kl_grad_scale: none            # config/algs/diomix.yaml sets DIOMIX's: option_mixer_slope, L_lambda's gradient times Psi's mean |dA_tot/dA^i| (docs/diomix.md "Why the options freeze") | none: as eq. 7
 option_trace_episodes: 0       # test episodes per test phase dumped to results/option_traces/<token>/<t_env>.csv; 0 = off
 
 # --- LDSA --- (agent: src/modules/agents/ldsa_agent.py, losses: src/learners/ldsa_learner.py, docs/ldsa.md)

@@ -22,13 +22,17 @@ def test_the_paper_figures_have_grids():
 
 @pytest.mark.parametrize("grid_path", GRIDS, ids=lambda p: p.stem)
 def test_every_alg_of_a_grid_gets_the_same_env_rows(grid_path):
+    """A figure's grid compares the four algorithms, a study's grid one algorithm's settings: in
+    both, every run of an (env, seed) gets the same env rows."""
     rows = defaultdict(dict)
     for spec, config in configs_of(grid_path):
-        rows[(spec.env, spec.seed)][spec.alg] = {k: config.get(k) for k in SHARED_ROWS}
+        rows[(spec.env, spec.seed)][(spec.alg, str(spec.tags))] = {k: config.get(k) for k in SHARED_ROWS}
     assert rows
-    for per_alg in rows.values():
-        first = next(iter(per_alg.values()))
-        assert len(per_alg) >= 4 and all(r == first for r in per_alg.values()), per_alg
+    n_algs = len({alg for per_run in rows.values() for alg, _ in per_run})
+    assert n_algs == 1 or n_algs >= 4
+    for per_run in rows.values():
+        first = next(iter(per_run.values()))
+        assert len(per_run) >= 4 and all(r == first for r in per_run.values()), per_run
 
 
 def test_figure2_is_the_papers_maps_and_algs_at_one_budget():
@@ -46,3 +50,20 @@ def test_figure3_runs_the_papers_full_mpe_budget():
     assert {c["name"] for _, c in runs} == {"diomix", "ldsa", "qmix", "vdn"}
     assert {c["t_max"] for _, c in runs} == {2_050_000}
     assert {(c["train_every"], c["rnn_hidden_dim"], c["buffer_unit"]) for _, c in runs} == {(200, 64, "chunk")}
+
+
+@pytest.mark.parametrize("study, figure", [("option_study_2s3z", "figure2"), ("option_study_tag", "figure3")])
+def test_the_option_studies_run_their_figures_rows_at_500k(study, figure):
+    """The kappa x beta_lambda studies (docs/diomix.md): DIOMIX on the figure's rows, only the
+    budget, the test cadence and the studied keys set apart."""
+    runs = configs_of(CONFIG_DIR / "sweeps" / f"{study}.yaml")
+    figure_rows = {(s.env, s.seed): c for s, c in configs_of(CONFIG_DIR / "sweeps" / f"{figure}.yaml")
+                   if c["learner"] == "option_q_learner"}
+    assert {s.seed for s, _ in runs} == {0, 1, 2} and len(runs) == 18
+    assert {(c["kappa"], c["beta_lambda"]) for _, c in runs} == {(k, b) for k in (0.1, 1.0) for b in (0.01, 0.1, 1.0)}
+    for spec, config in runs:
+        assert config["t_max"] == 500_000 and config["option_trunk_grad"] is True
+        assert config["kl_grad_scale"] == "option_mixer_slope" and config["log_diagnostics"] is True
+        reference = figure_rows[(spec.env, spec.seed)]
+        for key in [k for k in SHARED_ROWS if k not in ("t_max", "test_interval")]:
+            assert config.get(key) == reference.get(key), key

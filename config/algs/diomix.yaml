@@ -13,3 +13,9 @@ option_value_loss: advantage
 kappa: 0.1
 beta_omega: 1.0
 beta_lambda: 0.1
+# Fig. 1c and Algorithm 1: every term trains the trunk. The KL's gradient reaches the agent at
+# the scale of the mixed option loss (a departure, measured: docs/diomix.md "Why the options
+# freeze"). Set here, not in default.yaml, so that the records of the runs that never read these
+# keys (QMIX, VDN, LDSA) keep matching their sweeps' specs.
+option_trunk_grad: true
+kl_grad_scale: option_mixer_slope

@@ -9,14 +9,13 @@ import torch
 import torch.nn.functional as F
 
 from components.episode_buffer import EpisodeBatch
-from learners.utils import build_optimiser, check_update, greedy_actions, masked_mean, one_step_targets, squared_td_loss
+from learners.grad_diagnostics import mixer_slope, term_gradient_stats
+from learners.utils import (Term, build_optimiser, check_update, greedy_actions, masked_mean, one_step_targets,
+                            squared_td_loss)
 from modules.agents.output import AgentOutput
 from modules.mixers import REGISTRY as mixer_registry
 from modules.mixers.input import MixerInput
 from utils.checkpoint import load_state_dicts, save_state_dicts
-
-# A weighted loss term: (weight in the total loss, value)
-Term = tuple[float, torch.Tensor]
 
 
 class QLearner:
@@ -33,6 +32,9 @@ class QLearner:
     ``next_action_values`` (which action values the TD term reads at t and at t+1) and
     ``extra_terms`` (more weighted loss terms and stats from the same forward passes);
     ``train`` (guards, optimiser step, target sync, logging) and checkpointing are shared.
+    With ``log_diagnostics`` every log step also logs how each term moves each of
+    ``gradient_groups`` (``learners/grad_diagnostics.py``), and ``self.diagnosing`` tells
+    ``extra_terms`` to add its own ``diag_*`` stats.
     """
 
     # The controller kinds whose output this learner reads (controllers/compatibility.py).
@@ -46,6 +48,7 @@ class QLearner:
         self.target_mac = copy.deepcopy(mac)
         self.target_mixer = copy.deepcopy(self.mixer)
         self.n_updates = 0
+        self.diagnosing = False
         self.log_stats_t = -args.learner_log_interval - 1
         self.init_optimiser()
 
@@ -73,8 +76,23 @@ class QLearner:
         """More loss terms by name (weight, value) and their stats; ``mask [B, T]`` marks the transitions."""
         return {}, {}
 
+    def gradient_groups(self) -> dict[str, list[torch.nn.Parameter]]:
+        """The trained parameters by group, for the diagnostics: the agent's ``parameter_groups``
+        (trunk, heads), then each other trained module of ``modules`` by its name (mixers)."""
+        groups = {name: [p for module in modules for p in module.parameters()]
+                  for name, modules in self.mac.agent.parameter_groups().items()}
+        for name, module in self.modules().items():
+            if name != "agent" and not name.startswith("target_"):
+                groups[name] = list(module.parameters())
+        return groups
+
     def compute_losses(self, batch: EpisodeBatch) -> tuple[dict[str, torch.Tensor], dict[str, float]]:
         """Loss terms by name (the total under ``loss``, the TD term under ``loss_td``) and the stats of ``batch``."""
+        weighted, stats = self.weighted_terms(batch)
+        return with_total(weighted), stats
+
+    def weighted_terms(self, batch: EpisodeBatch) -> tuple[dict[str, Term], dict[str, float]]:
+        """Every term of the loss by name with its weight: ``loss_td`` (weight 1), then ``extra_terms``'."""
         rewards = batch["reward"][:, :-1, 0]
         terminated = batch["terminated"][:, :-1, 0].float()
         mask = batch["filled"][:, :-1, 0].float()
@@ -102,12 +120,11 @@ class QLearner:
         loss_td, td_error = squared_td_loss(q_tot, targets, mask)
 
         extra, extra_stats = self.extra_terms(batch, out, target_out, mask)
-        loss = loss_td
-        for weight, value in extra.values():
-            loss = loss + weight * value
         stats = td_stats(td_error, q_tot, targets, mask)
         stats.update(extra_stats)
-        return {"loss": loss, "loss_td": loss_td, **{name: value for name, (_, value) in extra.items()}}, stats
+        if self.diagnosing and chosen_q.requires_grad:
+            stats["diag_mixer_slope"] = mixer_slope(q_tot, chosen_q, mask)
+        return {"loss_td": (1.0, loss_td), **extra}, stats
 
     @staticmethod
     def mixer_input(q: torch.Tensor, chosen: torch.Tensor, choices: torch.Tensor, avail: torch.Tensor,
@@ -119,10 +136,16 @@ class QLearner:
 
     def train(self, batch: EpisodeBatch, t_env: int, episode_num: int) -> dict[str, float]:
         """One gradient update on ``batch``; returns the stats of this update."""
-        terms, stats = self.compute_losses(batch)
+        logging_now = t_env - self.log_stats_t >= self.args.learner_log_interval
+        self.diagnosing = logging_now and self.args.log_diagnostics
+        weighted, stats = self.weighted_terms(batch)
+        terms = with_total(weighted)
         stats.update({name: value.item() for name, value in terms.items()})
         if not check_update(terms, stats["q_abs_max"], t_env, self.args):
             return stats
+        if self.diagnosing:
+            stats.update({f"diag_{name}": value for name, value in stats.items() if name.startswith("loss")})
+            stats.update(term_gradient_stats(weighted, self.gradient_groups(), self.args.grad_norm_clip, self.optimiser))
         self.optimiser.zero_grad()
         terms["loss"].backward()
         stats["grad_norm"] = torch.nn.utils.clip_grad_norm_(self.params, self.args.grad_norm_clip).item()
@@ -130,7 +153,7 @@ class QLearner:
         self.n_updates += 1
         if self.n_updates % self.args.target_update_interval == 0:
             self.update_targets()
-        if t_env - self.log_stats_t >= self.args.learner_log_interval:
+        if logging_now:
             for key, value in stats.items():
                 self.logger.log_stat(key, value, t_env)
             self.log_stats_t = t_env
@@ -168,6 +191,12 @@ class QLearner:
         self.optimiser.load_state_dict(states["optimiser"])
         self.n_updates = states["n_updates"]
         self.log_stats_t = states["log_stats_t"]
+
+
+def with_total(weighted: dict[str, Term]) -> dict[str, torch.Tensor]:
+    """The terms' values by name, led by their weighted sum under ``loss``."""
+    loss = sum(weight * value for weight, value in weighted.values())
+    return {"loss": loss, **{name: value for name, (_, value) in weighted.items()}}
 
 
 def td_stats(td_error: torch.Tensor, q_tot: torch.Tensor, targets: torch.Tensor, mask: torch.Tensor) -> dict[str, float]:

@@ -8,6 +8,9 @@ from typing import Iterable
 
 import torch
 
+# A weighted loss term: (weight in the total loss, value)
+Term = tuple[float, torch.Tensor]
+
 
 def build_optimiser(params: Iterable[torch.nn.Parameter], args: SimpleNamespace) -> torch.optim.Optimizer:
     """Adam, AdamW (decoupled weight decay, as optax.adamw) or RMSprop (PyMARL's, smoothing
@@ -39,6 +42,22 @@ def squared_td_loss(values: torch.Tensor, targets: torch.Tensor, mask: torch.Ten
     Both TD losses of the paper take this form: eq. 6 on ``Phi``'s Q_tot, eq. 3 on ``Psi``'s A_tot."""
     td_error = values - targets.detach()
     return masked_mean(td_error**2, mask), td_error
+
+
+class _ScaleGradient(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, values: torch.Tensor, factor: float) -> torch.Tensor:
+        ctx.factor = factor
+        return values.view_as(values)
+
+    @staticmethod
+    def backward(ctx, grad: torch.Tensor) -> tuple[torch.Tensor, None]:
+        return grad * ctx.factor, None
+
+
+def scale_gradient(values: torch.Tensor, factor: float) -> torch.Tensor:
+    """``values`` unchanged, with the gradient that flows back through them multiplied by ``factor``."""
+    return _ScaleGradient.apply(values, factor)
 
 
 def greedy_actions(q: torch.Tensor, avail: torch.Tensor) -> torch.Tensor:

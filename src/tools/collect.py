@@ -19,7 +19,7 @@ listed by status on stderr, a RUNNING record whose heartbeat stopped more than `
 minutes ago (killed: SIGKILL, the OOM killer, a lost node) as DEAD, apart from the live ones.
 
 With ``--archive FILE`` (``utils/run_archive.py``) the runs FILE holds count as collected too, and
-FILE is rewritten to hold every run counted (their ``test_*`` metrics): a grid that spans
+FILE is rewritten to hold every run counted (their ``test_*`` and ``diag_*`` metrics): a grid that spans
 machines which do not keep their results folder grows its archive session by session, and the
 figures and tables come from the archive alone (``--results`` may then hold no runs).
 ``--envs`` (env labels, the folder names of ``results/sacred/``: ``smax_2s3z``, ``mpe_spread``)

@@ -4,7 +4,7 @@ A machine that does not keep its results folder between sessions (a CI runner, a
 cloud node, a workstation whose home is re-laid) loses every finished run of a grid that spans
 sessions. The archive keeps what the figures and tables are made of, per completed run: its
 config (so a sweep can tell that a spec is done exactly as it tells it from a sacred record),
-its ``test_*`` metrics and its start time. ``collect.py --archive FILE`` merges the runs it
+its ``test_*`` metrics (and the learner's ``diag_*`` diagnostics, where it logged them) and its start time. ``collect.py --archive FILE`` merges the runs it
 collects into FILE and counts FILE's runs as collected; ``sweep.py --archive FILE`` skips the
 specs FILE holds. JSON only: an archive is data, never code (nothing here unpickles).
 
@@ -22,7 +22,8 @@ from typing import Any
 
 FORMAT = "diomix run archive"
 VERSION = 1
-ARCHIVED_METRIC_PREFIX = "test_"
+# what a figure or table reads: the test phases, and the learner diagnostics (``log_diagnostics``)
+ARCHIVED_METRIC_PREFIXES = ("test_", "diag_")
 
 
 class ArchiveError(ValueError):
@@ -81,12 +82,12 @@ def _parse_run(path: Path, index: int, entry: Any) -> ArchivedRun:
 
 
 def write_archive(path: Path, runs: list[ArchivedRun]) -> Path:
-    """Write ``runs`` (only their ``test_*`` metrics) to ``path`` atomically (a temporary file
+    """Write ``runs`` (only their ``test_*`` and ``diag_*`` metrics) to ``path`` atomically (a temporary file
     renamed over it, so a kill mid-write leaves the previous archive); returns ``path``."""
     path = Path(path)
     entries = [{"run": r.run, "start_time": r.start_time, "config": r.config,
                 "metrics": {name: {"steps": list(s.get("steps", [])), "values": list(s.get("values", []))}
-                            for name, s in sorted(r.metrics.items()) if name.startswith(ARCHIVED_METRIC_PREFIX)}}
+                            for name, s in sorted(r.metrics.items()) if name.startswith(ARCHIVED_METRIC_PREFIXES)}}
                for r in sorted(runs, key=lambda r: r.run)]
     # One line per run: a session that adds runs to the archive adds lines to its diff.
     lines = ",\n".join(json.dumps(e, sort_keys=True) for e in entries)

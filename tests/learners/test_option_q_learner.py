@@ -10,6 +10,7 @@ from learners.option_losses import individual_option_advantage, option_kl_loss_e
 from modules.mixers.input import MixerInput
 from modules.mixers.vdn_state import VDNStateMixer
 from tests_support import build_learner, make_args
+from utils.config import build_config
 
 INFO = {"n_agents": 2, "n_actions": 3, "obs_shape": 4, "state_shape": 5, "episode_limit": 3}
 LENGTHS = (3, 2)  # episode 0 is truncated by the time limit (bootstraps), episode 1 terminates
@@ -380,3 +381,118 @@ def test_vdn_state_mixer_adds_a_state_value():
     inputs = MixerInput(qs, states, torch.zeros(1, 1, 3, 2), torch.zeros_like(qs))
     assert mixer(inputs).item() == pytest.approx(-3.0 + mixer.value(states).item())
     assert not math.isclose(mixer.value(states).item(), 0.0)
+
+
+@pytest.mark.parametrize("value_loss", ["advantage", "q"])
+def test_greedy_and_stored_option_targets_differ_exactly_where_the_stored_option_is_not_greedy(value_loss):
+    """``option_target=greedy`` bootstraps on argmax_o QBar_Omega(hBar_{t+1}, o) (the target's, not the
+    online net's): its targets equal the stored option's wherever every agent's stored omega_{t+1}
+    is that argmax or the transition terminates, and differ everywhere else."""
+    torch.manual_seed(9)
+    stored, *rest = make_learner(option_mixer="vdn", mixer="vdn", n_options=3, option_value_loss=value_loss)
+    greedy = copy.deepcopy(stored)
+    greedy.args.option_target = "greedy"
+    perturb_targets(stored)
+    greedy.target_mac.agent.load_state_dict(stored.target_mac.agent.state_dict())
+    differs = []
+    for seed in range(6):
+        batch = make_batch(*rest, seed=seed)
+        batch.data["options"] %= 3
+        batch.data["prev_options"] %= 3
+        _, qo, _, tqo = forward_both(stored, batch)
+        stored.target_mac.init_hidden(batch.batch_size)
+        with torch.no_grad():
+            target_out = stored.target_mac.forward(batch)
+        y_stored, greedy_next = stored.option_targets(batch, target_out)
+        y_greedy, _ = greedy.option_targets(batch, target_out)
+        target_greedy = tqo[:, 1:].argmax(-1, keepdim=True)
+        assert torch.equal(greedy_next, target_greedy)
+        assert not torch.equal(target_greedy, qo[:, 1:].argmax(-1, keepdim=True))  # online and target choose apart
+        all_greedy = (batch["options"][:, :-1] == target_greedy).all(dim=2)[..., 0]
+        terminal = batch["terminated"][:, :-1, 0].bool()
+        for b, n in enumerate(LENGTHS):
+            for t in range(n):
+                same = bool(all_greedy[b, t] or terminal[b, t])
+                gap = abs(float(y_greedy[b, t] - y_stored[b, t]))
+                assert (gap == 0.0) == same, (b, t, gap)
+                differs.append(not same)
+    assert any(differs) and not all(differs)
+
+
+def test_option_target_must_be_known():
+    with pytest.raises(ValueError, match="config key 'option_target': unknown value 'max'"):
+        make_learner(option_target="max")
+
+
+def test_diagnostics_log_every_term_and_group_and_leave_the_update_unchanged():
+    """``log_diagnostics`` adds the per-term gradient stats and the option stats at each log step,
+    and the update is the same number for number as without them."""
+    params = []
+    for flag in (False, True):
+        torch.manual_seed(10)
+        learner, *rest = make_learner(log_diagnostics=flag, option_trunk_grad=True)
+        batch = make_batch(*rest)
+        for step in range(3):
+            stats = learner.train(batch, t_env=step, episode_num=0)
+        params.append([p.detach().clone() for p in learner.params])
+    for a, b in zip(*params):
+        assert torch.equal(a, b)
+    groups = ("trunk", "action_head", "option_head", "mixer", "option_mixer")
+    for term in ("loss_td", "loss_omega", "loss_lambda"):
+        assert sum(stats[f"diag_share_{term}_{g}"] for g in groups) > 0
+        for group in groups:
+            assert f"diag_adam_share_{term}_{group}" in stats
+    for group in groups:
+        shares = sum(stats[f"diag_share_{term}_{group}"] for term in ("loss_td", "loss_omega", "loss_lambda"))
+        assert shares == pytest.approx(1.0, rel=1e-4)
+    assert stats["diag_grad_loss_lambda_trunk"] > 0 and stats["diag_grad_loss_td_option_head"] == 0.0
+    assert stats["diag_loss_lambda"] == stats["loss_lambda"]
+    assert stats["diag_mixer_slope"] > 0 and stats["diag_option_mixer_slope"] > 0
+    for key in ("diag_option_q_spread", "diag_option_entropy", "diag_option_executed_greedy_share",
+                "diag_option_greedy_switch_rate", "diag_option_stored_next_greedy_share"):
+        assert key in stats and len(learner.logger.values(key)) == 3
+    assert 0 <= stats["diag_option_entropy"] <= math.log(2) + 1e-6
+
+
+def test_kl_grad_scale_keeps_every_value_and_scales_only_the_kl_gradient_by_psis_slope():
+    """``kl_grad_scale=option_mixer_slope``: the loss terms are the same numbers, L_lambda's gradient
+    on the agent is the plain one times Psi's mean slope |dA_tot/dA^i|, and the other terms'
+    gradients are untouched."""
+    grads, losses = {}, {}
+    for scale in ("none", "option_mixer_slope"):
+        torch.manual_seed(11)
+        learner, *rest = make_learner(kl_grad_scale=scale, option_trunk_grad=True, mixer_init_scale=0.3)
+        batch = make_batch(*rest)
+        terms, _ = learner.compute_losses(batch)
+        losses[scale] = {k: v.item() for k, v in terms.items()}
+        per_term = {}
+        for term in ("loss_td", "loss_omega", "loss_lambda"):
+            learner.optimiser.zero_grad()
+            learner.compute_losses(batch)[0][term].backward(retain_graph=True)
+            per_term[term] = [p.grad.clone() if p.grad is not None else torch.zeros_like(p) for p in learner.params]
+        grads[scale] = per_term
+        learner.diagnosing = True
+        slope = learner.compute_losses(batch)[1]["diag_option_mixer_slope"]
+    assert losses["none"] == losses["option_mixer_slope"]
+    assert 0 < slope < 0.5  # a real scaling, not the identity
+    for term in ("loss_td", "loss_omega"):
+        assert all(torch.equal(a, b) for a, b in zip(grads["none"][term], grads["option_mixer_slope"][term]))
+    plain, scaled = grads["none"]["loss_lambda"], grads["option_mixer_slope"]["loss_lambda"]
+    assert any(float(a.abs().sum()) > 0 for a in plain)
+    for a, b in zip(plain, scaled):
+        # scaled before the backward through the network, so float32 rounds it apart entry by entry
+        assert torch.allclose(b, a * slope, rtol=1e-4, atol=1e-5 * float((a * slope).abs().max()))
+
+
+@pytest.mark.parametrize("alg", ["diomix", "diomix_vdn", "diomix_quick"])
+def test_every_diomix_config_trains_the_trunk_with_all_three_terms(alg):
+    """Fig. 1c / Algorithm 1 line 11 by default: no DIOMIX config stops L_Omega's or L_lambda's
+    gradient at the GRU trunk (the stop-gradient is the ``option_trunk_grad=False`` ablation)."""
+    config = build_config(alg, "smax_3m", [])
+    assert config["option_trunk_grad"] is True and config["kl_grad_scale"] == "option_mixer_slope"
+    torch.manual_seed(12)
+    learner, *rest = make_learner(**{k: config[k] for k in ("option_trunk_grad", "kl_grad_scale", "mixer",
+                                                            "option_mixer", "mixer_init_scale")})
+    batch = make_batch(*rest)
+    for term in ("loss_td", "loss_omega", "loss_lambda"):
+        assert grads_after(learner, batch, term)["trunk"] > 0, term

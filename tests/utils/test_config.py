@@ -80,7 +80,10 @@ BAD_VALUES = [("train_every=0", "train_every", "[1, inf)"), ("t_max=0", "t_max",
               ("torch_threads=0", "torch_threads", "[1, inf)"), ("lr=-1", "lr", "(0, inf)"),
               ("lr=.inf", "lr", "(0, inf) and finite"), ("lr=.nan", "lr", "(0, inf)"),
               ("env_args.max_cycles=-5", "env_args.max_cycles", "[1, inf)"), ("seed=-1", "seed", "[0, 4294967295]"),
-              ("epsilon_finish=1.5", "epsilon_finish", "[0, 1]")]
+              ("epsilon_finish=1.5", "epsilon_finish", "[0, 1]"), ("kappa=0", "kappa", "(0, inf)"),
+              ("kappa=-0.1", "kappa", "(0, inf)"), ("kappa=.inf", "kappa", "(0, inf) and finite"),
+              ("beta_lambda=-0.001", "beta_lambda", "[0, inf)"), ("beta_lambda=.nan", "beta_lambda", "[0, inf)"),
+              ("beta_omega=-1", "beta_omega", "[0, inf)")]
 
 
 @pytest.mark.parametrize("override,key,allowed", BAD_VALUES)

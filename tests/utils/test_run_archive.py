@@ -1,4 +1,4 @@
-"""The run archive: a round trip, only test metrics kept, atomic rewrite, clear errors."""
+"""The run archive: a round trip, only test metrics and diagnostics kept, atomic rewrite, clear errors."""
 import json
 
 import pytest
@@ -8,18 +8,19 @@ from utils.run_archive import ArchiveError, ArchivedRun, read_archive, write_arc
 
 def a_run(token="qmix_smax_3m_seed0_0123456789ab", seed=0):
     metrics = {"test_return_mean": {"steps": [100, 200], "values": [1.5, float("nan")]},
-               "loss": {"steps": [50], "values": [0.3]}}
+               "loss": {"steps": [50], "values": [0.3]}, "diag_mixer_slope": {"steps": [50], "values": [1e-6]}}
     return ArchivedRun(token, {"name": "qmix", "seed": seed, "lr": 0.0005}, metrics, "2026-12-18T11:00:00")
 
 
-def test_round_trip_keeps_configs_and_only_test_metrics_one_line_per_run(tmp_path):
+def test_round_trip_keeps_configs_and_only_test_and_diagnostic_metrics_one_line_per_run(tmp_path):
     path = tmp_path / "docs" / "grid.json"
     assert read_archive(path) == []
     write_archive(path, [a_run("b_run", 1), a_run("a_run", 0)])
     runs = read_archive(path)
     assert [r.run for r in runs] == ["a_run", "b_run"]
     assert runs[1].config == {"name": "qmix", "seed": 1, "lr": 0.0005} and runs[1].start_time == "2026-12-18T11:00:00"
-    assert list(runs[0].metrics) == ["test_return_mean"]  # training metrics stay out of the archive
+    # training metrics stay out of the archive; the diagnostics of log_diagnostics go in
+    assert list(runs[0].metrics) == ["diag_mixer_slope", "test_return_mean"]
     steps, values = runs[0].metrics["test_return_mean"]["steps"], runs[0].metrics["test_return_mean"]["values"]
     assert steps == [100, 200] and values[0] == 1.5 and values[1] != values[1]  # NaN survives
     lines = path.read_text().splitlines()

@@ -77,6 +77,12 @@ class LDSAAgent(nn.Module):
         init_gru_(self.traj_rnn)
         init_gru_(self.policy_rnn)
 
+    def parameter_groups(self) -> dict[str, list[nn.Module]]:
+        """The modules by role, for the learner's gradient diagnostics."""
+        return {"trajectory_encoder": [self.traj_fc, self.traj_rnn, self.traj_out],
+                "policy_trunk": [self.policy_fc, self.policy_rnn],
+                "subtasks": [self.subtask_fc1, self.subtask_fc2], "decoder": [self.hyper_w, self.hyper_b]}
+
     def init_hidden(self, batch_size: int) -> torch.Tensor:
         """Zero state ``[1, batch_size, 2H]`` of both GRU streams."""
         return self.traj_fc.weight.new_zeros(1, batch_size, 2 * self.hidden_dim)

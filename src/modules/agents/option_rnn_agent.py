@@ -21,15 +21,17 @@ class OptionRNNAgent(RNNAgent):
     ``forward(inputs [B*N, T, input_dim], hidden [1, B*N, H], starts [B*N, T] | None)`` ->
     ``AgentOutput(q [B*N, T, n_options, n_actions], hidden, option_q [B*N, T, n_options])``.
 
-    With ``option_trunk_grad`` False (the default, eq. 7's reading in docs/diomix.md) the option
-    head reads h without its gradient: L_Omega and L_lambda train the option head (and Psi), and
-    only L_TD shapes the trunk. The values are the same either way.
+    With ``option_trunk_grad`` (the default: "The GRU output is fed to both MLP layers
+    independently without altercations") every loss term trains the trunk; False is the
+    stop-gradient ablation, where the option head reads h without its gradient, so L_Omega and
+    L_lambda train the option head (and Psi) and only L_TD shapes the trunk. The values are the
+    same either way.
     """
 
     kind = "options"
 
     def __init__(self, input_shape: int, n_actions: int, hidden_dim: int, init_scale: float = 1.0, n_options: int = 4,
-                 option_trunk_grad: bool = False):
+                 option_trunk_grad: bool = True):
         super().__init__(input_shape, n_actions, hidden_dim, init_scale)
         self.n_options = n_options
         self.option_trunk_grad = option_trunk_grad
@@ -38,6 +40,10 @@ class OptionRNNAgent(RNNAgent):
         self.fc_option = nn.Linear(hidden_dim, n_options)
         orthogonal_linear_(self.fc2, init_scale)
         orthogonal_linear_(self.fc_option, init_scale)
+
+    def parameter_groups(self) -> dict[str, list[nn.Module]]:
+        """RNNAgent's groups and the option head."""
+        return {**super().parameter_groups(), "option_head": [self.fc_option]}
 
     def forward(self, inputs: torch.Tensor, hidden: torch.Tensor, starts: torch.Tensor | None = None,
                 test_mode: bool = False, generator: torch.Generator | None = None) -> AgentOutput:

@@ -33,6 +33,10 @@ class RNNAgent(nn.Module):
     def init_hidden(self, batch_size: int) -> torch.Tensor:
         return self.fc1.weight.new_zeros(1, batch_size, self.hidden_dim)
 
+    def parameter_groups(self) -> dict[str, list[nn.Module]]:
+        """The modules by role, for the learner's gradient diagnostics."""
+        return {"trunk": [self.fc1, self.rnn], "action_head": [self.fc2]}
+
     def encode(self, inputs: torch.Tensor, hidden: torch.Tensor,
                starts: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """GRU features ``h [B*N, T, H]`` and the last hidden state ``[1, B*N, H]``."""
