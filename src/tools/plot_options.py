@@ -1,18 +1,25 @@
-"""Draw the paper's option figures from a trace CSV written by a test phase (utils/option_analytics).
+"""Draw the paper's option figures from a trace CSV written by a test phase (utils/option_analytics),
+or from a trace archive's entry (utils/trace_archive.py, filled by tools/archive_traces.py).
 
     python src/tools/plot_options.py results/option_traces/<token>/<t_env>.csv [--episode 0] [--out DIR]
+    python src/tools/plot_options.py --archive docs/results/GRID_traces.json --run <token> [--t-env N] \
+        --out DIR [--episode 0]
 
 Figure 4: per-agent option timeline over one episode, one colour per option.
 Figure 5: action counts per option, one panel per agent, over the same episode.
-Action names come from ``--action-names`` (comma separated), else from the ``action_names.json``
-the run wrote beside the traces (the env's names, e.g. SMAX N/E/S/W/stop/attack-k), else ``a<k>``.
+Both are written as ``<t_env>_ep<episode>_option_timeline.png`` and ``..._action_counts.png``,
+beside the trace (or in ``--out``, which an archive's entry needs); ``--t-env`` defaults to the
+run's largest in the archive. Action names come from ``--action-names`` (comma separated), else
+from the archived entry or the ``action_names.json`` the run wrote beside the traces (the env's
+names, e.g. SMAX N/E/S/W/stop/attack-k), else ``a<k>``. An unreadable trace, names file or archive,
+or a run or t_env the archive does not hold, is an error (exit status 1); an episode the trace
+does not hold exits with status 2.
 """
 from __future__ import annotations
 
 import argparse
-import csv
-import json
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
@@ -21,22 +28,77 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
+# Run as a script, this file's folder heads sys.path; the project's modules live one level up.
+SRC_DIR = Path(__file__).resolve().parents[1]
+if str(SRC_DIR) not in sys.path:
+    sys.path.insert(0, str(SRC_DIR))
 
-def read_trace(path: Path) -> list[dict[str, int | float]]:
-    """Rows of a trace CSV with ints for episode/t/agent/option/action and a float reward."""
-    with open(path, newline="") as f:
-        return [{**{k: int(row[k]) for k in ("episode", "t", "agent", "option", "action")}, "reward": float(row["reward"])}
-                for row in csv.DictReader(f)]
+from utils.trace_archive import (Row, TraceArchiveError, TraceEntry, TraceFileError, read_action_names,  # noqa: E402
+                                 read_trace_archive, read_trace_csv, trace_rows, uncovered_action)
 
 
-def load_action_names(trace: Path, rows: list[dict], given: str | None) -> list[str]:
+class SelectionError(ValueError):
+    """The arguments name no trace to draw (no such archive, run or t_env)."""
+
+
+@dataclass
+class Trace:
+    """What the figures are drawn from, read from a CSV or an archive alike: every row of the
+    trace (``read_trace``'s dicts), the action names, where the figures go and what their names
+    start with (``<t_env>``), and how messages name the trace."""
+
+    rows: list[Row]
+    names: list[str]
+    out: Path
+    stem: str
+    label: str
+
+
+def read_trace(path: Path) -> list[Row]:
+    """Rows of a trace CSV with ints for episode/t/agent/option/action and a float reward
+    (read strictly: ``utils.trace_archive.read_trace_csv``)."""
+    return trace_rows(read_trace_csv(path))
+
+
+def load_action_names(trace: Path, rows: list[Row], given: str | None) -> list[str]:
     """``given`` (comma separated), else ``action_names.json`` beside ``trace``, else ``a<k>``."""
     if given:
         return given.split(",")
     names_file = trace.parent / "action_names.json"
     if names_file.is_file():
-        return json.loads(names_file.read_text())
+        return read_action_names(names_file)
     return [f"a{k}" for k in range(max(row["action"] for row in rows) + 1)]
+
+
+def trace_from_csv(path: Path, out: Path | None, given_names: str | None) -> Trace:
+    """The trace of a ``<t_env>.csv``; figures beside it unless ``out``."""
+    rows = read_trace(path)
+    return Trace(rows, load_action_names(path, rows, given_names), out or path.parent, path.stem, str(path))
+
+
+def archived_entry(archive: Path, run: str, t_env: int | None) -> TraceEntry:
+    """The entry of ``run`` at ``t_env`` (default: its largest) in ``archive``; SelectionError
+    listing what the archive holds when there is none."""
+    if not archive.is_file():
+        raise SelectionError(f"{archive}: no such archive")
+    entries = {(e.run, e.t_env): e for e in read_trace_archive(archive)}
+    held: dict[str, list[int]] = {}
+    for run_, step in sorted(entries):
+        held.setdefault(run_, []).append(step)
+    if run not in held:
+        listing = "; ".join(f"{r} (t_env {', '.join(map(str, steps))})" for r, steps in held.items())
+        raise SelectionError(f"{archive} holds no run {run} (it holds: {listing or 'none'})")
+    step = held[run][-1] if t_env is None else t_env
+    if step not in held[run]:
+        raise SelectionError(f"{archive} holds run {run} at t_env {', '.join(map(str, held[run]))}, not {step}")
+    return entries[(run, step)]
+
+
+def trace_from_archive(archive: Path, run: str, t_env: int | None, out: Path, given_names: str | None) -> Trace:
+    """The trace of an archived entry, named as its CSV would be (``<t_env>``), with its action names."""
+    entry = archived_entry(archive, run, t_env)
+    names = given_names.split(",") if given_names else entry.action_names
+    return Trace(entry.rows(), names, out, str(entry.t_env), f"{archive} ({run}, t_env {entry.t_env})")
 
 
 def option_colours(n_options: int) -> list:
@@ -92,26 +154,54 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
+def read_input(args: argparse.Namespace) -> Trace:
+    """The trace the arguments name: the CSV, or the archive's entry."""
+    if args.archive:
+        return trace_from_archive(args.archive, args.run, args.t_env, args.out, args.action_names)
+    return trace_from_csv(args.trace, args.out, args.action_names)
+
+
+def draw(trace: Trace, episode: int, n_options: int) -> list[Path]:
+    """Figures 4 and 5 of one episode of ``trace`` (which holds it); returns their paths."""
+    rows = [row for row in trace.rows if row["episode"] == episode]
+    stem = f"{trace.stem}_ep{episode}"
+    return [plot_timeline(rows, n_options, trace.out / f"{stem}_option_timeline.png"),
+            plot_action_counts(rows, n_options, trace.names, trace.out / f"{stem}_action_counts.png")]
+
+
 def main(argv: list[str]) -> int:
+    """Draw the figures of the trace the arguments name; exit status."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("trace", type=Path, help="a results/option_traces/<token>/<t_env>.csv file")
+    parser.add_argument("trace", type=Path, nargs="?", help="a results/option_traces/<token>/<t_env>.csv file")
+    parser.add_argument("--archive", type=Path, default=None, help="a trace archive (JSON) to draw from instead")
+    parser.add_argument("--run", default=None, help="the archived run (token) to draw")
+    parser.add_argument("--t-env", type=int, default=None, help="its archived t_env (default: its largest)")
     parser.add_argument("--episode", type=int, default=0, help="episode of the trace to draw")
     parser.add_argument("--out", type=Path, default=None, help="output directory (default: beside the trace)")
     parser.add_argument("--n-options", type=int, default=0, help="options per agent (default: the trace's largest + 1)")
     parser.add_argument("--action-names", default=None, help="comma-separated action names")
     args = parser.parse_args(argv)
-    rows = read_trace(args.trace)
-    episode = [row for row in rows if row["episode"] == args.episode]
-    if not episode:
-        print(f"{args.trace} has no episode {args.episode} (episodes: {sorted({r['episode'] for r in rows})})",
-              file=sys.stderr)
+    if (args.trace is None) == (args.archive is None):
+        parser.error("give either a trace CSV or --archive FILE --run TOKEN")
+    if args.archive and not (args.run and args.out):
+        parser.error("--archive needs --run and --out")
+    if not args.archive and (args.run or args.t_env is not None):
+        parser.error("--run and --t-env select an entry of --archive")
+    try:
+        trace = read_input(args)
+    except (TraceFileError, TraceArchiveError, SelectionError) as err:
+        print(f"plot_options: {err}", file=sys.stderr)
+        return 1
+    missing = uncovered_action(trace.names, [row["action"] for row in trace.rows])
+    if missing is not None:
+        print(f"plot_options: {len(trace.names)} action names, but {trace.label} takes action {missing}", file=sys.stderr)
+        return 1
+    episodes = sorted({row["episode"] for row in trace.rows})
+    if args.episode not in episodes:
+        print(f"{trace.label} has no episode {args.episode} (episodes: {episodes})", file=sys.stderr)
         return 2
-    n_options = args.n_options or max(row["option"] for row in rows) + 1
-    names = load_action_names(args.trace, rows, args.action_names)
-    out = args.out or args.trace.parent
-    stem = f"{args.trace.stem}_ep{args.episode}"
-    for path in (plot_timeline(episode, n_options, out / f"{stem}_option_timeline.png"),
-                 plot_action_counts(episode, n_options, names, out / f"{stem}_action_counts.png")):
+    n_options = args.n_options or max(row["option"] for row in trace.rows) + 1
+    for path in draw(trace, args.episode, n_options):
         print(path)
     return 0
 

@@ -14,11 +14,11 @@ is its token (``<alg>_<env>_seed<S>_<12 hex>`` for a sweep's run), unique across
 """
 from __future__ import annotations
 
-import json
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+from utils.json_archive import read_entries, write_entries
 
 FORMAT = "diomix run archive"
 VERSION = 1
@@ -42,21 +42,8 @@ class ArchivedRun:
 
 def read_archive(path: Path) -> list[ArchivedRun]:
     """The runs of the archive at ``path`` ([] when the file does not exist yet)."""
-    path = Path(path)
-    if not path.exists():
-        return []
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise ArchiveError(f"run archive {path}: cannot read it as JSON ({err})") from None
-    if not isinstance(data, dict) or data.get("format") != FORMAT:
-        raise ArchiveError(f"run archive {path}: not a run archive (no \"format\": \"{FORMAT}\")")
-    if data.get("version") != VERSION:
-        raise ArchiveError(f"run archive {path}: version {data.get('version')!r}, this code reads version {VERSION}")
-    runs = data.get("runs")
-    if not isinstance(runs, list):
-        raise ArchiveError(f"run archive {path}: \"runs\" must be a list")
-    return [_parse_run(path, i, entry) for i, entry in enumerate(runs)]
+    runs = read_entries(path, "run archive", FORMAT, VERSION, "runs", ArchiveError)
+    return [_parse_run(Path(path), i, entry) for i, entry in enumerate(runs)]
 
 
 def _parse_run(path: Path, index: int, entry: Any) -> ArchivedRun:
@@ -82,18 +69,9 @@ def _parse_run(path: Path, index: int, entry: Any) -> ArchivedRun:
 
 
 def write_archive(path: Path, runs: list[ArchivedRun]) -> Path:
-    """Write ``runs`` (only their ``test_*`` and ``diag_*`` metrics) to ``path`` atomically (a temporary file
-    renamed over it, so a kill mid-write leaves the previous archive); returns ``path``."""
-    path = Path(path)
+    """Write ``runs`` (only their ``test_*`` and ``diag_*`` metrics) to ``path`` atomically; returns ``path``."""
     entries = [{"run": r.run, "start_time": r.start_time, "config": r.config,
                 "metrics": {name: {"steps": list(s.get("steps", [])), "values": list(s.get("values", []))}
                             for name, s in sorted(r.metrics.items()) if name.startswith(ARCHIVED_METRIC_PREFIXES)}}
                for r in sorted(runs, key=lambda r: r.run)]
-    # One line per run: a session that adds runs to the archive adds lines to its diff.
-    lines = ",\n".join(json.dumps(e, sort_keys=True) for e in entries)
-    text = f'{{"format": {json.dumps(FORMAT)}, "version": {VERSION}, "runs": [\n{lines}\n]}}'
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text + "\n")
-    os.replace(tmp, path)
-    return path
+    return write_entries(path, FORMAT, VERSION, "runs", entries)
