@@ -1,6 +1,7 @@
 """Checks made before a run starts, so that bad input stops it with exit 2 and writes nothing:
-registry names and their fit, env_args, the replay buffer against the memory available,
-checkpoints against the model, and the results folders. Used by main.py and the tools."""
+registry names and their fit, env_args, the replay buffer against the memory available, that a
+gradient update can happen within t_max, checkpoints against the model, and the results folders.
+Used by main.py and the tools."""
 from __future__ import annotations
 
 import tempfile
@@ -9,6 +10,7 @@ from typing import Any
 
 from utils.checkpoint import CheckpointError, find_checkpoint, load_state_dicts, read_checkpoint_config
 from utils.config import ConfigError, merge_resume_config
+from utils.logging import Logger, get_console_logger
 
 
 def check_components(config: dict[str, Any]) -> None:
@@ -40,6 +42,8 @@ def check_components(config: dict[str, Any]) -> None:
     env_info = env.get_env_info()
     env.close()
     check_buffer_fits(config, env_info, macs[config["mac"]].extra_scheme)
+    if not config["evaluate"]:
+        check_can_train(config, env_info["episode_limit"])
 
 
 def check_buffer_fits(config: dict[str, Any], env_info: dict[str, Any], extra_scheme: dict) -> None:
@@ -64,6 +68,54 @@ def check_buffer_fits(config: dict[str, Any], env_info: dict[str, Any], extra_sc
             f"({per_episode / 2**20:.1f} MiB each) but only {available / 2**30:.1f} GiB are available; "
             f"use buffer_size <= {int(available // per_episode)}"
         )
+
+
+def most_env_steps(config: dict[str, Any], episode_limit: int) -> int:
+    """The most env steps a run collects: run.train_loop starts a rollout while t_env < t_max, and
+    a rollout adds at most batch_size_run * episode_limit."""
+    return config["t_max"] - 1 + config["batch_size_run"] * episode_limit
+
+
+def most_replay_rows(config: dict[str, Any], episode_limit: int) -> int:
+    """An upper bound on the rows in the replay buffer at a run's last update, reached when every
+    episode but those of the last rollout lasts one env step (the most episodes, so the most slots)."""
+    n_envs = config["batch_size_run"]
+    # a rollout adds >= n_envs env steps (one per episode) and starts below t_max
+    rollouts = -(-config["t_max"] // n_envs)
+    if config["buffer_unit"] != "chunk":
+        return min(config["buffer_size"], rollouts * n_envs)
+    # an episode of l steps adds l + 1 slots to its env's stream; a stream of S slots gives
+    # (S - 1) // chunk_length chunks (consecutive chunks share a slot: ChunkReplayBuffer)
+    slots = most_env_steps(config, episode_limit) + rollouts * n_envs
+    return min(config["buffer_size"], (slots - n_envs) // config["chunk_length"])
+
+
+def check_can_train(config: dict[str, Any], episode_limit: int) -> None:
+    """Refuse a training run whose first rollout alone passes t_max, or that can never make a
+    gradient update within t_max, even in the best case (most_env_steps, most_replay_rows): it
+    would end COMPLETED with untrained networks. Warn when one rollout may run far past t_max."""
+    if config["batch_size_run"] > config["t_max"]:
+        # every episode takes at least one env step, and a rollout plays all batch_size_run of them
+        raise ConfigError(f"config key 'batch_size_run' = {config['batch_size_run']} exceeds t_max {config['t_max']}: "
+                          f"its first rollout alone would run to t_env >= {config['batch_size_run']}")
+    steps = most_env_steps(config, episode_limit)
+    if config["train_every"] > steps:
+        raise ConfigError(f"config key 'train_every' = {config['train_every']} exceeds the {steps} env steps a run "
+                          f"collects at most (t_max {config['t_max']} - 1 + batch_size_run {config['batch_size_run']} "
+                          f"x episode_limit {episode_limit}): no gradient update could ever be made")
+    rows = most_replay_rows(config, episode_limit)
+    if rows < config["batch_size"]:
+        unit = config["buffer_unit"]
+        shape = f"chunks of chunk_length {config['chunk_length']} slots" if unit == "chunk" else "episodes"
+        raise ConfigError(f"config key 'batch_size' = {config['batch_size']}: the replay buffer (buffer_size "
+                          f"{config['buffer_size']} {shape}) holds at most {rows} {unit}s within t_max "
+                          f"{config['t_max']} (batch_size_run {config['batch_size_run']} episodes per rollout): "
+                          f"no gradient update could ever be made; raise t_max or lower batch_size")
+    overshoot = config["batch_size_run"] * episode_limit
+    if overshoot > config["t_max"]:
+        get_console_logger().warning(
+            f"one rollout (batch_size_run {config['batch_size_run']} x episode_limit {episode_limit} = {overshoot} env "
+            f"steps at most) is longer than t_max {config['t_max']}: the run may end as late as t_env {steps}")
 
 
 def check_checkpoints(config: dict[str, Any]) -> dict[str, Any]:
@@ -91,7 +143,6 @@ def check_fits_model(config: dict[str, Any], path: Path) -> None:
     """Load the checkpoint's networks into the networks this config builds (names the file of
     an unreadable checkpoint, the tensor of a mismatched one)."""
     from runs.builder import build_run
-    from utils.logging import Logger, get_console_logger
 
     job = build_run(config, Logger(get_console_logger()), "checkpoint_check")
     try:

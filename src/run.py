@@ -12,7 +12,7 @@ import torch
 from learners.utils import NonFiniteLossError
 from runs.builder import Run, build_run, sync_acting
 from runs.checkpoints import (check_finite_parameters, last_checkpoint_note, load_networks, load_run_checkpoint,
-                              save_run_checkpoint)
+                              save_run_checkpoint, update_problem)
 from runs.names import env_label, run_token
 from utils.checkpoint import find_checkpoint
 from utils.background import BackgroundCall
@@ -143,7 +143,8 @@ def collect(job: Run) -> None:
 
 def train_updates(job: Run, t_env: int, episode: int) -> None:
     """The updates due: ``updates_per_train`` for every ``train_every`` env steps collected and
-    not yet trained on (none while the buffer cannot fill a batch), logged at ``t_env``."""
+    not yet trained on (none while the buffer cannot fill a batch), logged at ``t_env``; the
+    verdict on the last one goes to ``loop.update_problem`` (a checkpoint's health)."""
     args, buffer, loop = job.args, job.buffer, job.loop
     while loop.steps_to_train >= args.train_every:
         loop.steps_to_train -= args.train_every
@@ -152,9 +153,10 @@ def train_updates(job: Run, t_env: int, episode: int) -> None:
         for _ in range(args.updates_per_train):
             sample = buffer.sample(args.batch_size).to(job.device)
             try:
-                job.learner.train(sample, t_env, episode)
+                stats = job.learner.train(sample, t_env, episode)
             except NonFiniteLossError as err:
                 raise NonFiniteLossError(err.term, err.t_env, last_checkpoint_note(job)) from None
+            loop.update_problem = update_problem(stats, t_env, args.q_divergence_bound)
 
 
 def sequential_iteration(job: Run, timers: dict[str, float]) -> None:

@@ -107,7 +107,8 @@ def test_compact_observations_fit_where_float32_does_not_and_need_a_bounded_env(
     monkeypatch.setattr(utils.memory, "available_memory_bytes", lambda: int(0.25 * 2**30))
     results = tmp_path / "results"
     base = ["--config=qmix", "--env-config=smax_3m", "with", "buffer_size=3000", f"local_results_path={results}",
-            "t_max=200", "test_nepisode=1", "save_model=False", "use_tensorboard=False"]
+            "t_max=200", "test_nepisode=1", "save_model=False", "use_tensorboard=False",
+            "train_every=50", "batch_size=4"]  # a run that can train (preflight.check_can_train)
     assert main(base) == 2
     assert main([*base, "buffer_obs_dtype=uint8"]) == 0
     # 0.07 GiB as unit snapshots (obs and state rebuilt): fits where uint8 codes do not

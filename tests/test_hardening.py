@@ -1,6 +1,7 @@
 """Hardening end to end (issue 14): hostile and damaged checkpoints, signals, non-finite
 networks, extending a finished run, paths, a second writer, a full or read-only disk."""
 import json
+import math
 import os
 import shutil
 import signal
@@ -18,7 +19,8 @@ from main import main
 from test_lifecycle import SRC, TINY, after, metrics_of
 from utils.checkpoint import find_checkpoint, write_manifest
 
-COUNTING = ["--config=qmix", "--env-config=counting", "with", *TINY]
+# chunks of one 5-step episode, so that even t_max=100 can train (preflight.check_can_train refuses runs that cannot)
+COUNTING = ["--config=qmix", "--env-config=counting", "with", *TINY, "chunk_length=5"]
 MPE = ["--config=qmix", "--env-config=mpe_spread", "with", *TINY]
 
 
@@ -167,6 +169,54 @@ def test_non_finite_networks_fail_the_run_and_are_never_checkpointed(tmp_path, c
         states = torch.load(checkpoint / "learner.pt", weights_only=True)
         for name in ("agent", "mixer", "target_agent", "target_mixer"):
             assert all(torch.isfinite(t).all() for t in states[name].values()), checkpoint
+
+
+def largest_weight(checkpoint: Path) -> float:
+    """The largest |value| of any network tensor in a checkpoint's learner.pt (NaN when one is not finite)."""
+    states = torch.load(checkpoint / "learner.pt", weights_only=True)
+    tensors = [t for name, state in states.items() if isinstance(state, dict) and name != "optimiser"
+               for t in state.values() if torch.is_tensor(t) and t.is_floating_point() and t.numel()]
+    return max(float("nan") if not torch.isfinite(t).all() else t.abs().max().item() for t in tensors)
+
+
+def test_a_diverged_run_names_an_earlier_sane_checkpoint_that_trains_again(tmp_path, capsys, counting_env_cli):
+    from runs.checkpoints import PARAMETER_BOUND
+
+    results = tmp_path / "results"
+    # one AdamW step at lr 1e30 moves every weight by ~1e30 (finite); a checkpoint every iteration
+    # saves that state before the next update's loss overflows
+    assert main([*COUNTING, "t_max=2000", "lr=1e30", "save_model_interval=20", f"local_results_path={results}"]) == 1
+    (failure,) = (line for line in capsys.readouterr().err.splitlines() if line.startswith("run failed: "))
+    assert "is not finite at t_env" in failure and "; last good checkpoint: " in failure
+    named = Path(failure.split("; last good checkpoint: ")[1])
+    models = named.parent
+    diverged = find_checkpoint(models)
+    assert int(named.name) < int(diverged.name) and largest_weight(diverged) > PARAMETER_BOUND
+    assert largest_weight(named) <= PARAMETER_BOUND
+    assert json.loads((diverged / "health.json").read_text())["good"] is False
+
+    # a warm start from it with a sane lr (the optimiser takes this lr, not the checkpoint's) trains
+    warm = tmp_path / "warm"
+    assert main([*COUNTING, "lr=0.001", f"checkpoint_path={named}", f"t_max={int(named.name) + 300}",
+                 "learner_log_interval=0", f"local_results_path={warm}"]) == 0
+    (run_dir,) = (p for p in (warm / "sacred").glob("*/*/*") if p.name.isdigit())
+    losses = json.loads((run_dir / "metrics.json").read_text())["loss"]["values"]
+    assert len(losses) >= 3 and all(math.isfinite(v) for v in losses)
+
+
+def test_checkpoints_after_a_diverging_update_are_not_good_and_the_good_one_is_kept(tmp_path, counting_env_cli):
+    from runs.checkpoints import last_good_checkpoint
+
+    results = tmp_path / "results"
+    # every update's max |Q_tot| exceeds the bound: the learner only warns, the run goes on
+    assert main([*COUNTING, "t_max=100", "q_divergence_bound=1e-9", "save_model_interval=20", "keep_checkpoints=2",
+                 f"local_results_path={results}"]) == 0
+    (models,) = (results / "models").iterdir()
+    # updates at t_env 60 and 100 (train_every 50); 80 follows the update of 60
+    assert sorted(int(p.name) for p in models.iterdir() if p.name.isdigit()) == [40, 80, 100]
+    assert last_good_checkpoint(models) == models.resolve() / "40"
+    problem = json.loads((models / "80" / "health.json").read_text())["problem"]
+    assert "the last update (t_env 60) had max |Q_tot|" in problem and "q_divergence_bound" in problem
 
 
 def test_resuming_a_warm_started_run_needs_no_source(tmp_path, counting_env_cli):

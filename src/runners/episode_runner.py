@@ -85,6 +85,7 @@ class EpisodeRunner:
                 actions = self.mac.select_actions(batch, t_ep=t, t_env=self.t_env, test_mode=test_mode)
             actions = actions.cpu().numpy()
             reward, terminated, info = env.step(actions)
+            check_finite_reward(reward, t)
             true_terminal = terminated & ~info["truncated"]
             batch.update({"actions": actions, "reward": reward, "terminated": true_terminal, "filled": active}, ts=t)
             returns += np.where(active, reward, 0.0)
@@ -154,3 +155,11 @@ def check_finite(obs: np.ndarray, state: np.ndarray, t: int) -> None:
     if not np.isfinite(state).all():
         env = np.argwhere(~np.isfinite(state).all(-1))[0][0]
         raise ValueError(f"env {env}: non-finite state at step {t}")
+
+
+def check_finite_reward(reward: np.ndarray, t: int) -> None:
+    """Stop at the source when an env's reward ``[B]`` for step ``t`` is NaN/inf (also that of an
+    ended env: the buffer stores it, and a mask multiplies NaN into the loss, never out)."""
+    if not np.isfinite(reward).all():
+        env = np.flatnonzero(~np.isfinite(reward))[0]
+        raise ValueError(f"env {env}: non-finite reward at step {t}: {reward[env]}")

@@ -25,12 +25,16 @@ ENV_SIZES = ("n_agents", "n_actions", "obs_shape", "state_shape", "episode_limit
 
 @dataclass
 class LoopState:
-    """The training loop's own counters (env steps), restored on resume."""
+    """The training loop's own counters (env steps) and the verdict on its last gradient update,
+    restored on resume."""
 
     last_test: int
     last_log: int
     last_save: int
     steps_to_train: int
+    # why the last update leaves no state to resume from ("" when it does not: runs/checkpoints.update_problem);
+    # a default, so that the loop state of a checkpoint written before it existed still loads
+    update_problem: str = ""
 
 
 @dataclass

@@ -1,16 +1,32 @@
 """A run's checkpoints: the whole run state (networks, targets, optimiser, replay buffer,
-counters, RNG states) saved and restored, or the networks alone loaded; never non-finite ones."""
+counters, RNG states) saved and restored, or the networks alone loaded; never non-finite ones.
+
+Each checkpoint records whether it is *good*, one a run can resume from and train on: every
+network tensor within PARAMETER_BOUND, and its last gradient update neither non-finite
+(skipped with ``skip_nonfinite_updates``) nor diverging (max |Q_tot| > ``q_divergence_bound``).
+A failed run names its newest good checkpoint, and rotation (``keep_checkpoints``) keeps it."""
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import asdict
 from pathlib import Path
 
 import torch
 
 from runs.builder import ENV_SIZES, LoopState, Run
-from utils.checkpoint import CheckpointError, find_checkpoint, load_state_dicts, save_state_dicts, write_checkpoint_dir
+from utils.checkpoint import (CheckpointError, checkpoint_steps, find_checkpoint, incomplete_reason, load_state_dicts,
+                              save_state_dicts, verify_file, write_checkpoint_dir)
 from utils.rng import global_rng_state, set_global_rng_state
+
+# The largest |value| of a network tensor in a good checkpoint. Networks start at O(1)
+# (orthogonal init) and an Adam / RMSprop step moves a weight by about lr (RMSprop: at most
+# lr / sqrt(1 - optim_alpha)), so at lr 1e-3 this is ~1e9 updates away from any sane run; and
+# three layers of width 64 with weights of 1e6 make values of (64e6)^3 ~ 3e23, whose squared TD
+# error overflows float32 (3.4e38): a network beyond it cannot train (an lr of 1e30 gets there in one step).
+PARAMETER_BOUND = 1e6
+# The verdict file of a checkpoint: {"good": bool, "problem": why not ("" when good)}.
+HEALTH = "health.json"
 
 
 class NonFiniteParametersError(FloatingPointError):
@@ -28,18 +44,69 @@ def check_finite_parameters(job: Run) -> None:
 
 
 def last_checkpoint_note(job: Run) -> str:
-    """Where a failed run can restart from: its newest checkpoint, or that it has none."""
+    """Where a failed run can restart from: its newest good checkpoint, or that it has none."""
+    good = last_good_checkpoint(job.models_dir)
+    return f"last good checkpoint: {good}" if good else "no good checkpoint was saved before"
+
+
+def update_problem(stats: dict[str, float], t_env: int, q_divergence_bound: float) -> str:
+    """Why the gradient update that returned ``stats`` (``learner.train``) leaves no state to resume
+    from, "" when it does not: a non-finite loss term (the update was skipped) or max |Q_tot|
+    beyond ``q_divergence_bound`` (the learner only warns of it)."""
+    for name, value in stats.items():
+        if name.startswith("loss") and not math.isfinite(value):
+            return f"loss term '{name}' of the last update (t_env {t_env}) was not finite"
+    if stats["q_abs_max"] > q_divergence_bound:
+        return (f"the last update (t_env {t_env}) had max |Q_tot| {stats['q_abs_max']:.4g} > "
+                f"q_divergence_bound {q_divergence_bound:.4g}")
+    return ""
+
+
+def state_problem(job: Run) -> str:
+    """Why the run's current state would not be a good checkpoint, "" when it would: a network
+    tensor beyond PARAMETER_BOUND, else the last update's problem (``loop.update_problem``)."""
+    for name, module in job.learner.modules().items():
+        for key, tensor in module.state_dict().items():
+            if tensor.is_floating_point() and tensor.numel():
+                peak = tensor.abs().max().item()
+                if peak > PARAMETER_BOUND:
+                    return (f"network tensor '{name}.{key}' reaches |value| {peak:.3g} > "
+                            f"PARAMETER_BOUND {PARAMETER_BOUND:g}")
+    return job.loop.update_problem
+
+
+def checkpoint_problem(directory: Path) -> str:
+    """The problem recorded in a complete checkpoint's HEALTH file ("" when good; checkpoints
+    written before the file existed count as good, as they did then)."""
+    path = Path(directory) / HEALTH
+    if not path.is_file():
+        return ""
     try:
-        return f"last good checkpoint: {find_checkpoint(job.models_dir)}"
-    except CheckpointError:
-        return "no checkpoint was saved before"
+        verify_file(path)
+        return json.loads(path.read_text())["problem"]
+    except (CheckpointError, OSError, ValueError, KeyError, TypeError) as err:
+        return f"unreadable {path}: {err}"
+
+
+def last_good_checkpoint(models_dir: Path) -> Path | None:
+    """The newest complete checkpoint of a run directory that is good, or None."""
+    if not Path(models_dir).is_dir():
+        return None
+    for step in reversed(checkpoint_steps(models_dir)):
+        directory = Path(models_dir).resolve() / str(step)
+        if not incomplete_reason(directory) and not checkpoint_problem(directory):
+            return directory
+    return None
 
 
 def save_run_checkpoint(job: Run) -> Path:
     """Write ``results/models/<token>/<t_env>/`` atomically: ``learner.pt`` (networks, targets,
-    optimiser), ``state.pt`` (counters, replay buffer, RNG states) and ``config.json``; never
-    for non-finite networks (NonFiniteParametersError)."""
+    optimiser), ``state.pt`` (counters, replay buffer, RNG states), ``config.json`` and the
+    verdict HEALTH (state_problem; a checkpoint that is not good is logged as such); never for
+    non-finite networks (NonFiniteParametersError). Rotation keeps the newest good checkpoint."""
     check_finite_parameters(job)
+    problem = state_problem(job)
+    last_good = last_good_checkpoint(job.models_dir) if problem else None
 
     def write(directory: Path) -> None:
         job.learner.save_models(directory)
@@ -53,10 +120,15 @@ def save_run_checkpoint(job: Run) -> Path:
         }, directory / "state.pt")
         config = {k: v for k, v in vars(job.args).items() if k not in ENV_SIZES}
         (directory / "config.json").write_text(json.dumps(config, indent=2, sort_keys=True))
+        (directory / HEALTH).write_text(json.dumps({"good": not problem, "problem": problem}))
 
-    path = write_checkpoint_dir(job.models_dir, job.runner.t_env, write, job.args.keep_checkpoints)
+    path = write_checkpoint_dir(job.models_dir, job.runner.t_env, write, job.args.keep_checkpoints,
+                                also_keep=int(last_good.name) if last_good else None)
     job.saved_at = job.runner.t_env
     job.logger.console.info(f"saved checkpoint {path}")
+    if problem:
+        job.logger.console.warning(f"checkpoint {path} is not a good one to resume from: {problem}; "
+                                   f"{last_checkpoint_note(job)}")
     return path
 
 
@@ -75,9 +147,15 @@ def load_run_checkpoint(job: Run, path: Path) -> None:
 
 
 def load_networks(job: Run, checkpoint_path: str, load_step: int) -> Path:
-    """Load a checkpoint's networks (not its run state) and set t_env to its step."""
+    """Load a checkpoint's networks and optimiser moments (not its run state) and set t_env to its
+    step. The optimiser keeps this config's settings (lr, eps, weight decay, ...): a warm start,
+    e.g. from the last good checkpoint of a run whose lr was too high, may change them."""
     path = find_checkpoint(checkpoint_path, load_step)
+    settings = [{key: value for key, value in group.items() if key != "params"}
+                for group in job.learner.optimiser.param_groups]
     job.learner.load_models(path)
+    for group, own in zip(job.learner.optimiser.param_groups, settings):  # the loaded groups replace the old
+        group.update(own)
     job.runner.t_env = int(path.name)
     job.loop.last_save = job.runner.t_env
     job.logger.console.info(f"loaded checkpoint {path}")

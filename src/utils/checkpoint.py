@@ -207,12 +207,14 @@ def os_error_of(err: BaseException) -> OSError | None:
     return err
 
 
-def write_checkpoint_dir(models_dir: Path, t_env: int, write: Callable[[Path], None], keep: int) -> Path:
+def write_checkpoint_dir(models_dir: Path, t_env: int, write: Callable[[Path], None], keep: int,
+                         also_keep: int | None = None) -> Path:
     """Create ``models_dir/<t_env>/`` atomically: ``write(tmp_dir)`` fills a hidden temporary
     directory, the manifest of checksums is added, and the directory is renamed into place; a
     kill at any point leaves either the previous checkpoints only or the complete new one. A
     failed write (disk full, read-only folder) removes the temporary directory and raises
-    CheckpointWriteError naming the path and the cause. Keeps the newest ``keep`` checkpoints (0: all)."""
+    CheckpointWriteError naming the path and the cause. Keeps the newest ``keep`` checkpoints (0: all)
+    and the one of step ``also_keep``."""
     models_dir = Path(models_dir)
     tmp = models_dir / f".{t_env}.tmp"
     final = models_dir / str(t_env)
@@ -243,5 +245,6 @@ def write_checkpoint_dir(models_dir: Path, t_env: int, write: Callable[[Path], N
         os.replace(tmp, final)
     if keep > 0:
         for step in checkpoint_steps(models_dir)[:-keep]:
-            shutil.rmtree(models_dir / str(step))
+            if step != also_keep:
+                shutil.rmtree(models_dir / str(step))
     return final

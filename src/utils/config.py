@@ -190,6 +190,9 @@ RANGES: dict[str, Range] = {
     **dict.fromkeys(("lr", "optim_eps", "agent_init_scale", "mixer_init_scale", "grad_norm_clip", "kappa"),
                     POSITIVE),
     "q_divergence_bound": Range(0, None, low_open=True, finite=False),  # inf: never warn
+    # SMAX multiplies every reward by it: 0 erases the rewards (nothing to learn), a negative scale
+    # rewards losing, and NaN / inf make every TD target non-finite
+    "env_args.reward_scale": POSITIVE,
     **dict.fromkeys(("epsilon_start", "epsilon_finish", "gamma"), PROBABILITY),
     # log intervals of 0 log at every opportunity (every update, every rollout)
     **dict.fromkeys(("log_interval", "runner_log_interval", "learner_log_interval"), NON_NEGATIVE),
@@ -223,6 +226,15 @@ def check_ranges(config: dict[str, Any], ranges: dict[str, Range] = RANGES) -> N
     for key in NAME_KEYS:
         if key in config:
             check_name(f"config key '{key}'", config[key])
+
+
+def check_evaluate_source(config: dict[str, Any]) -> None:
+    """Refuse ``evaluate`` without networks to load: with no ``checkpoint_path`` it would evaluate
+    untrained ones and exit 0. (With ``resume``, check_checkpoints names what is wrong: a resumed
+    run keeps the checkpoint's evaluate.)"""
+    if config.get("evaluate") and not (config.get("checkpoint_path") or config.get("resume")):
+        raise ConfigError("config key 'evaluate' = True needs 'checkpoint_path' (the networks to evaluate); "
+                          "without one it would evaluate untrained networks")
 
 
 def check_name(what: str, name: str) -> None:
@@ -272,7 +284,7 @@ def _family_member(folder: Path, name: str, chain: tuple[str, ...]) -> dict[str,
 def build_config(alg: str, env: str, overrides: list[str], config_dir: Path = CONFIG_DIR) -> dict[str, Any]:
     """Merge default.yaml, envs/ENV.yaml, algs/ALG.yaml (each over its ``base`` chain; ENV may
     name a member of a family, e.g. smax_2s3z) and the `with` overrides; validate types
-    (against the defaults) and ranges (RANGES)."""
+    (against the defaults), ranges (RANGES) and that ``evaluate`` has networks to load."""
     check_name("--config", alg)
     check_name("--env-config", env)
     schema = load_yaml(config_dir / "default.yaml")
@@ -290,6 +302,7 @@ def build_config(alg: str, env: str, overrides: list[str], config_dir: Path = CO
     if not config["name"]:
         config["name"] = alg
     check_ranges(config)
+    check_evaluate_source(config)
     return config
 
 

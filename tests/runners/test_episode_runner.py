@@ -59,3 +59,19 @@ def test_test_mode_uses_test_env_and_does_not_count(runner):
     assert batch.batch_size == 2 and runner.t_env == 0
     assert logger.values("test_ep_length_mean") == [3.0]
     assert logger.values("test_won_mean") == [1.0]
+
+
+def test_a_non_finite_reward_stops_the_rollout_naming_env_and_step(runner):
+    """Before this check a NaN reward (e.g. env_args.reward_scale=.nan) went into the replay buffer."""
+    runner, _ = runner
+    env_step = runner.env.step
+
+    def nan_for_env_1_at_step_1(actions):
+        reward, terminated, info = env_step(actions)
+        if runner.env.t.max() == 2:
+            reward[1] = float("nan")
+        return reward, terminated, info
+
+    runner.env.step = nan_for_env_1_at_step_1
+    with pytest.raises(ValueError, match=r"env 1: non-finite reward at step 1: nan"):
+        runner.run(test_mode=False)

@@ -83,7 +83,11 @@ BAD_VALUES = [("train_every=0", "train_every", "[1, inf)"), ("t_max=0", "t_max",
               ("epsilon_finish=1.5", "epsilon_finish", "[0, 1]"), ("kappa=0", "kappa", "(0, inf)"),
               ("kappa=-0.1", "kappa", "(0, inf)"), ("kappa=.inf", "kappa", "(0, inf) and finite"),
               ("beta_lambda=-0.001", "beta_lambda", "[0, inf)"), ("beta_lambda=.nan", "beta_lambda", "[0, inf)"),
-              ("beta_omega=-1", "beta_omega", "[0, inf)")]
+              ("beta_omega=-1", "beta_omega", "[0, inf)"),
+              ("env_args.reward_scale=.nan", "env_args.reward_scale", "(0, inf) and finite"),
+              ("env_args.reward_scale=.inf", "env_args.reward_scale", "(0, inf) and finite"),
+              ("env_args.reward_scale=0", "env_args.reward_scale", "(0, inf) and finite"),
+              ("env_args.reward_scale=-1", "env_args.reward_scale", "(0, inf) and finite")]
 
 
 @pytest.mark.parametrize("override,key,allowed", BAD_VALUES)
@@ -167,3 +171,10 @@ def test_every_smax_map_has_its_env_config_and_an_unknown_map_names_the_valid_on
     assert main(["--config=qmix", "--env-config=smax_3mm"]) == 2
     err = capsys.readouterr().err
     assert "3mm" in err and "2s3z" in err and "27m_vs_30m" in err
+
+
+def test_evaluate_without_a_checkpoint_path_is_refused():
+    with pytest.raises(ConfigError, match=r"config key 'evaluate' = True needs 'checkpoint_path' \(the networks to "
+                                          r"evaluate\); without one it would evaluate untrained networks"):
+        build_config("qmix", "mpe_spread", ["evaluate=True"])
+    assert build_config("qmix", "mpe_spread", ["evaluate=True", "checkpoint_path=results/models/x"])["evaluate"]
