@@ -39,6 +39,7 @@ buffer_obs_dtype: float32      # replay storage of observations: float32 | float
 mac: basic_mac
 agent: rnn
 rnn_hidden_dim: 64
+gru_impl: nn                   # the agent GRU over training sequences (T > 1): nn (nn.GRU; modules/gru.py's step loop where a row has episode starts) | fused (one autograd Function with a hand-written backward, modules/gru_function.py); rollout steps (T = 1) always run torch.gru_cell
 agent_init_scale: 1.0          # orthogonal gain of the agent's linear layers
 obs_last_action: false         # append the previous action one-hot to observations
 obs_agent_id: true             # append the agent id one-hot to observations

@@ -22,12 +22,13 @@ def check_components(config: dict[str, Any]) -> None:
     from envs import REGISTRY as envs
     from learners import REGISTRY as learners
     from modules.agents import REGISTRY as agents
+    from modules.gru import GRU_IMPLS
     from modules.mixers import REGISTRY as mixers
     from runners import REGISTRY as runners
 
     for key, registry in (("env", envs), ("runner", runners), ("mac", macs), ("agent", agents),
                           ("action_selector", selectors), ("learner", learners), ("mixer", mixers),
-                          ("buffer_unit", buffers)):
+                          ("buffer_unit", buffers), ("gru_impl", GRU_IMPLS)):
         if config[key] not in registry:
             raise ConfigError(f"config key '{key}': unknown value '{config[key]}' (valid: {', '.join(sorted(registry))})")
     try:

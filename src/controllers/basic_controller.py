@@ -56,7 +56,8 @@ class BasicMAC:
 
     def _build_agent(self) -> nn.Module:
         return agent_registry[self.args.agent](
-            self.input_shape, self.n_actions, self.args.rnn_hidden_dim, self.args.agent_init_scale
+            self.input_shape, self.n_actions, self.args.rnn_hidden_dim, self.args.agent_init_scale,
+            gru_impl=self.args.gru_impl,
         )
 
     def select_actions(self, ep_batch: EpisodeBatch, t_ep: int, t_env: int, test_mode: bool = False) -> torch.Tensor:

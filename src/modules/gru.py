@@ -1,13 +1,18 @@
-"""One entry point for the agents' GRUs: a fused sequence call, or a single cell step."""
+"""One entry point for the agents' GRUs: a sequence call (nn.GRU or the fused Function), or a single cell step."""
 from __future__ import annotations
 
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from modules.gru_function import gru_sequence
 
-def run_gru(rnn: nn.GRU, x: torch.Tensor, hidden: torch.Tensor,
-            starts: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+# config key gru_impl: how run_gru runs sequences (T > 1); rollout steps (T = 1) always take the cell
+GRU_IMPLS = ("nn", "fused")
+
+
+def run_gru(rnn: nn.GRU, x: torch.Tensor, hidden: torch.Tensor, starts: torch.Tensor | None = None,
+            impl: str = "nn") -> tuple[torch.Tensor, torch.Tensor]:
     """``rnn(x [BN, T, H_in], hidden [1, BN, H]) -> (out [BN, T, H], last hidden [1, BN, H])``.
 
     ``starts [BN, T]`` (0/1), when given, marks the steps where a new episode begins: the hidden
@@ -18,7 +23,15 @@ def run_gru(rnn: nn.GRU, x: torch.Tensor, hidden: torch.Tensor,
     For T = 1 (every rollout step) the same equations run as ``torch.gru_cell`` on the GRU's
     own weights: at rollout sizes nn.GRU's sequence machinery costs more than the cell itself
     (docs/performance.md).
+
+    ``impl`` (one of ``GRU_IMPLS``) picks how a sequence (T > 1) runs: ``nn`` as above, ``fused``
+    as one autograd node with a hand-written backward (``modules.gru_function``), resets and all.
     """
+    if impl not in GRU_IMPLS:
+        raise ValueError(f"gru_impl {impl!r} is not one of {GRU_IMPLS}")
+    if impl == "fused" and x.shape[1] > 1:
+        out, last = gru_sequence(rnn, x, hidden[0], starts)
+        return out, last.unsqueeze(0)
     if starts is not None:
         hidden = hidden * (1 - starts[:, 0]).to(hidden.dtype)[None, :, None]
         if bool(starts[:, 1:].any()):

@@ -68,7 +68,11 @@ def test_mixers_get_the_joint_choice_and_the_greedy_values():
 
 
 @pytest.mark.parametrize("override, message", [("option_mixer=nope", "config key 'option_mixer': unknown mixer 'nope'"),
-                                               ("option_value_loss=nope", "config key 'option_value_loss': unknown value")])
+                                               ("option_value_loss=nope", "config key 'option_value_loss': unknown value"),
+                                               ("option_target=max", "config key 'option_target': unknown value 'max'"),
+                                               ("kl_grad_scale=clip", "config key 'kl_grad_scale': unknown value"),
+                                               ("gru_impl=cudnn", "config key 'gru_impl': unknown value 'cudnn' "
+                                                                  "(valid: fused, nn)")])
 def test_a_learner_checks_its_own_keys_before_anything_is_written(tmp_path, capsys, override, message):
     results = tmp_path / "results"
     assert main(["--config=diomix", "--env-config=smax_3m", "with", override, f"local_results_path={results}"]) == 2

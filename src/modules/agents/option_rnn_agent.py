@@ -31,8 +31,8 @@ class OptionRNNAgent(RNNAgent):
     kind = "options"
 
     def __init__(self, input_shape: int, n_actions: int, hidden_dim: int, init_scale: float = 1.0, n_options: int = 4,
-                 option_trunk_grad: bool = True):
-        super().__init__(input_shape, n_actions, hidden_dim, init_scale)
+                 option_trunk_grad: bool = True, gru_impl: str = "nn"):
+        super().__init__(input_shape, n_actions, hidden_dim, init_scale, gru_impl)
         self.n_options = n_options
         self.option_trunk_grad = option_trunk_grad
         self.n_actions = n_actions

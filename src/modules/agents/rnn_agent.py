@@ -5,7 +5,7 @@ import torch
 import torch.nn as nn
 
 from modules.agents.output import AgentOutput
-from modules.gru import run_gru
+from modules.gru import GRU_IMPLS, run_gru
 from modules.init import init_gru_, orthogonal_linear_
 
 
@@ -20,9 +20,13 @@ class RNNAgent(nn.Module):
     # what the controllers that drive it must expect (controllers/compatibility.py)
     kind = "actions"
 
-    def __init__(self, input_shape: int, n_actions: int, hidden_dim: int, init_scale: float = 1.0):
+    def __init__(self, input_shape: int, n_actions: int, hidden_dim: int, init_scale: float = 1.0,
+                 gru_impl: str = "nn"):
         super().__init__()
+        if gru_impl not in GRU_IMPLS:
+            raise ValueError(f"config key 'gru_impl': unknown value '{gru_impl}' (valid: {', '.join(GRU_IMPLS)})")
         self.hidden_dim = hidden_dim
+        self.gru_impl = gru_impl
         self.fc1 = nn.Linear(input_shape, hidden_dim)
         self.rnn = nn.GRU(hidden_dim, hidden_dim, batch_first=True)
         self.fc2 = nn.Linear(hidden_dim, n_actions)
@@ -41,7 +45,7 @@ class RNNAgent(nn.Module):
                starts: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """GRU features ``h [B*N, T, H]`` and the last hidden state ``[1, B*N, H]``."""
         x = torch.relu(self.fc1(inputs))
-        return run_gru(self.rnn, x, hidden, starts)
+        return run_gru(self.rnn, x, hidden, starts, self.gru_impl)
 
     def forward(self, inputs: torch.Tensor, hidden: torch.Tensor, starts: torch.Tensor | None = None,
                 test_mode: bool = False, generator: torch.Generator | None = None) -> AgentOutput:
