@@ -15,7 +15,8 @@ a cluster, whose nodes must see this checkout and the results folder at the same
 reserves ``--cpus-per-run`` CPUs (also its ``torch_threads`` unless overridden) and
 ``--gpus-per-run`` GPUs, and checkpoints every SAVE_INTERVAL env steps unless
 ``save_model_interval`` is given. Runs whose completed record already exists are skipped (as are
-the runs of a ``--archive`` file: utils/run_archive.py), and so are runs another sweep or a live run by hand is running (``tools/sweep_plan.py``); every other
+the runs of a ``--archive`` file: utils/run_archive.py; a COMPLETED record whose config names no
+run is listed on stderr as corrupt and skips nothing), and so are runs another sweep or a live run by hand is running (``tools/sweep_plan.py``); every other
 run continues from the newest complete checkpoint of its fixed token, if it has one
 (``tools/sweep_task.py``), so rerunning an interrupted sweep loses at most one checkpoint
 interval per run. A failed try, a preempted one (exit 75) or one lost with its node is retried,
@@ -32,8 +33,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-from tools.sweep_plan import (Grid, RetryBook, RunSpec, SweepError, expected_config, find_archived, find_completed,
-                              find_running, load_grid_file, parse_override_items, parse_seeds, spec_token)
+from tools.sweep_plan import (Grid, RetryBook, RunSpec, SweepError, corrupt_records, expected_config, find_archived,
+                              find_completed, find_running, load_grid_file, parse_override_items, parse_seeds,
+                              spec_token)
 from tools.sweep_task import CLAIMED_ELSEWHERE, models_dir, resume_point
 from utils.config import ConfigError
 from utils.run_archive import ArchiveError, read_archive
@@ -129,9 +131,10 @@ def log_tail(path: Path, lines: int = 3) -> str:
 
 
 def plan(args: argparse.Namespace, overrides: list[str]) -> tuple[list[RunSpec], dict[str, dict[str, Any]],
-                                                                  dict[str, str], dict[str, str]]:
+                                                                  dict[str, str], dict[str, str], dict[Path, str]]:
     """(specs, expected config per key, where each completed spec's run is (its record's dir, or
-    the archive and the run's id), why each spec that runs elsewhere is taken); raises
+    the archive and the run's id), why each spec that runs elsewhere is taken, why each corrupt
+    COMPLETED record in the specs' results folders counts for none); raises
     SweepError/ConfigError/ArchiveError."""
     specs = [with_execution_defaults(s, args.cpus_per_run) for s in build_grid(args, overrides).expand()]
     configs = {}
@@ -145,7 +148,9 @@ def plan(args: argparse.Namespace, overrides: list[str]) -> tuple[list[RunSpec],
         archived = find_archived([s for s in specs if s.key not in completed], configs, read_archive(args.archive))
         completed.update({key: f"in {args.archive} ({run})" for key, run in archived.items()})
     running = {k: v for k, v in find_running(specs, configs).items() if k not in completed}
-    return specs, configs, completed, running
+    roots = {Path(c["local_results_path"]).resolve() for c in configs.values()}
+    corrupt = {run_dir: why for root in sorted(roots) for run_dir, why in corrupt_records(root).items()}
+    return specs, configs, completed, running, corrupt
 
 
 def drive(book: RetryBook, configs: dict[str, dict[str, Any]], args: argparse.Namespace) -> None:
@@ -245,13 +250,16 @@ def main(argv: list[str]) -> int:
     """Plan the sweep, skip what completed, run the rest on Ray; returns the exit status."""
     try:
         args, overrides = parse_args(argv)
-        specs, configs, completed, running = plan(args, overrides)
+        specs, configs, completed, running, corrupt = plan(args, overrides)
     except (SweepError, ConfigError, ArchiveError) as err:
         print(f"sweep error: {err}", file=sys.stderr)
         return 2
     book = RetryBook(specs, args.max_retries, skipped=[*completed, *running])
     print(f"[sweep] {len(specs)} runs, {len(completed)} already completed, {len(running)} running elsewhere, "
           f"{len(book.pending)} to run", flush=True)
+    for why in corrupt.values():
+        print(f"[sweep] not counted: corrupt {why}: a COMPLETED record that is no spec's run", file=sys.stderr,
+              flush=True)
     if args.dry_run:
         for spec in specs:
             print(f"  {spec.key}  {spec.label()}: {dry_run_state(spec, configs[spec.key], completed, running)}")

@@ -67,3 +67,18 @@ def test_the_option_studies_run_their_figures_rows_at_500k(study, figure):
         reference = figure_rows[(spec.env, spec.seed)]
         for key in [k for k in SHARED_ROWS if k not in ("t_max", "test_interval")]:
             assert config.get(key) == reference.get(key), key
+
+
+@pytest.mark.parametrize("figure", ["figure2", "figure3"])
+def test_the_committed_archives_still_hold_their_grids_baseline_runs(figure, tmp_path):
+    """Archived by code that lacked keys added since (option_target, kl_grad_scale, log_diagnostics):
+    QMIX, VDN and LDSA, which these keys leave as they were, still count as done."""
+    from tools.sweep_plan import find_archived
+    from utils.run_archive import read_archive
+
+    grid = load_grid_file(CONFIG_DIR / "sweeps" / f"{figure}.yaml")
+    grid.overrides["local_results_path"] = str(tmp_path)
+    baselines = [s for s in grid.expand() if s.alg in ("qmix", "vdn", "ldsa")]
+    configs = {s.key: expected_config(s) for s in baselines}
+    archived = read_archive(CONFIG_DIR.parent / "docs" / "results" / f"{figure}.json")
+    assert set(find_archived(baselines, configs, archived)) == set(configs) and len(configs) == 3 * len(grid.envs) * 3

@@ -16,12 +16,17 @@ where one seed of a variant completed more than once, the newest record is kept,
 records of one run token (a run continued to a larger ``t_max``). A resumed run's metrics are led by
 those of the runs it continues, up to its checkpoint (``utils.run_records.with_predecessors``). The records that do not count are
 listed by status on stderr, a RUNNING record whose heartbeat stopped more than ``--dead-after``
-minutes ago (killed: SIGKILL, the OOM killer, a lost node) as DEAD, apart from the live ones.
+minutes ago (killed: SIGKILL, the OOM killer, a lost node) as DEAD, apart from the live ones. A
+COMPLETED record is never counted in part: one whose config names no run, or whose metrics (or
+those of a run it continues) are unreadable, of unequal lengths, or not numbers, or whose
+predecessor is gone, is listed as ``not counted: corrupt <run>: <file>: <what>``.
 
 With ``--archive FILE`` (``utils/run_archive.py``) the runs FILE holds count as collected too, and
 FILE is rewritten to hold every run counted (their ``test_*`` and ``diag_*`` metrics): a grid that spans
 machines which do not keep their results folder grows its archive session by session, and the
-figures and tables come from the archive alone (``--results`` may then hold no runs).
+figures and tables come from the archive alone (``--results`` may then hold no runs). An archive
+with an entry that names no run or a metric that is not whole is refused (exit status 2, naming the
+file, the entry and the metric) and left as it is: dropping the entry would delete a committed run.
 ``--envs`` (env labels, the folder names of ``results/sacred/``: ``smax_2s3z``, ``mpe_spread``)
 collects only the runs of those envs from ``--results``, so that one results folder can feed one
 archive per figure; an archive's own runs always count. ``--where KEY=VALUE`` (repeatable,
@@ -49,7 +54,8 @@ from runs.names import env_label  # noqa: E402
 from tools.summary_table import markdown_table  # noqa: E402
 from tools.sweep_plan import SweepError, parse_override_items  # noqa: E402
 from utils.run_archive import ArchiveError, ArchivedRun, read_archive, write_archive  # noqa: E402
-from utils.run_records import STALE_AFTER_S, record_status, record_token, utc_now, with_predecessors  # noqa: E402
+from utils.run_records import (STALE_AFTER_S, RecordError, read_config, read_json, read_metrics,  # noqa: E402
+                                record_status, record_token, utc_now, with_predecessors)
 
 TIDY_COLUMNS = ["alg", "env", "map", "seed", "t_env", "metric", "value", "run"]
 # Keys that never make a variant: identity columns, and keys that say where/how a run executed.
@@ -87,32 +93,46 @@ class Record:
         return self.config["name"], self.config["env"], str(self.config.get("env_args", {}).get("map_name", ""))
 
 
-def read_records(results: Path, stale_after_s: float = STALE_AFTER_S) -> tuple[list[Record], dict[str, list[str]]]:
-    """Every COMPLETED, non-evaluation sacred run under ``results/sacred/*/*/<id>/``, and the
-    run dirs of the other records by status (``utils.run_records.record_status``: DEAD for a
-    RUNNING record without a heartbeat for ``stale_after_s``; UNREADABLE for a broken one)."""
+def read_records(results: Path, stale_after_s: float = STALE_AFTER_S) -> tuple[list[Record], dict[str, list[str]],
+                                                                             dict[str, str]]:
+    """Every COMPLETED, non-evaluation sacred run under ``results/sacred/*/*/<id>/``; the run dirs
+    of the other records by status (``utils.run_records.record_status``: DEAD for a RUNNING record
+    without a heartbeat for ``stale_after_s``; UNREADABLE for a run.json that cannot be read); and
+    ``{run dir: why}`` of the COMPLETED records that cannot be counted whole (``completed_record``)."""
     records = []
     others: dict[str, list[str]] = {}
+    corrupt: dict[str, str] = {}
     now = utc_now()
     for run_json in sorted(Path(results).glob("sacred/*/*/*/run.json")):
         run_dir = run_json.parent
         rel = run_dir.relative_to(Path(results) / "sacred").as_posix()
         try:
             run = json.loads(run_json.read_text())
-            config = json.loads((run_dir / "config.json").read_text())
             status = record_status(run, now, stale_after_s)
-            metrics = json.loads((run_dir / "metrics.json").read_text()) if status == "COMPLETED" else {}
         except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError):
             others.setdefault("UNREADABLE", []).append(rel)  # a record being written, or a broken one
             continue
-        if config.get("evaluate"):
-            continue
         if status != "COMPLETED":
-            others.setdefault(status, []).append(rel)
+            if not read_json(run_dir / "config.json").get("evaluate"):
+                others.setdefault(status, []).append(rel)
             continue
-        records.append(Record(rel, config, with_predecessors(run_dir, metrics), run.get("start_time", ""),
-                              record_token(run_dir)))
-    return records, others
+        try:
+            config = read_config(run_dir / "config.json")
+            if not config.get("evaluate"):
+                records.append(completed_record(run_dir, rel, run, config))
+        except RecordError as err:
+            corrupt[rel] = str(err)
+    return records, others, corrupt
+
+
+def completed_record(run_dir: Path, rel: str, run: dict[str, Any], config: dict[str, Any]) -> Record:
+    """The COMPLETED record in ``run_dir`` (``rel`` under results/sacred; ``run`` and ``config`` its
+    run.json and config.json), its metrics led by those of the runs it continues; raises RecordError
+    naming the file when a metrics.json of it or of its predecessors is corrupt (unreadable, lengths
+    that differ, steps that are not integers, values that are not numbers) or a predecessor is
+    missing: counted, it would be a shorter or an invented curve."""
+    metrics = with_predecessors(run_dir, read_metrics(run_dir / "metrics.json"))
+    return Record(rel, config, metrics, run.get("start_time", ""), record_token(run_dir))
 
 
 def archived_records(path: Path) -> list[Record]:
@@ -129,6 +149,11 @@ def describe_others(others: dict[str, list[str]], stale_after_s: float) -> str:
         note = f" ({notes[status]})" if status in notes else ""
         lines.append(f"not counted: {len(runs)} {status}{note}{named}")
     return "\n".join(lines)
+
+
+def describe_corrupt(corrupt: dict[str, str]) -> str:
+    """One line per COMPLETED record that is not counted because it is corrupt, with why."""
+    return "\n".join(f"not counted: corrupt {rel}: {why}" for rel, why in sorted(corrupt.items()))
 
 
 def selected(record: Record, envs: set[str], where: dict[str, Any]) -> bool:
@@ -282,11 +307,13 @@ def main(argv: list[str] | None = None) -> int:
     except ArchiveError as err:
         print(err, file=sys.stderr)
         return 2
-    records, others = read_records(args.results, args.dead_after * 60)
+    records, others, corrupt = read_records(args.results, args.dead_after * 60)
     envs = {e for e in args.envs.split(",") if e}
     records = [r for r in records if selected(r, envs, where)]
     if others:
         print(describe_others(others, args.dead_after * 60), file=sys.stderr)
+    if corrupt:
+        print(describe_corrupt(corrupt), file=sys.stderr)
     if not records and not archived:
         print(f"no completed runs under {args.results / 'sacred'}" + (f" of envs {args.envs}" if envs else "")
               + (f" with {', '.join(args.where)}" if where else "")

@@ -37,6 +37,12 @@ if str(SRC_DIR) not in sys.path:
 from tools.collect import main as collect_main  # noqa: E402
 
 Curves = dict[str, dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]]
+# The columns of collect.py's runs.csv that a curve is read from.
+CURVE_COLUMNS = ("alg", "env", "map", "t_env", "metric", "value", "run")
+
+
+class MalformedCsv(ValueError):
+    """A runs.csv that is not one collect.py writes: the message names the file, and the line."""
 
 
 def env_label(env: str, map_name: str) -> str:
@@ -46,23 +52,47 @@ def env_label(env: str, map_name: str) -> str:
 
 def read_curves(path: Path, metric: str, group_by: str = "", where: dict[str, str] | None = None) -> Curves:
     """``{env label: {line label: {run: (t_env, values)}}}`` for ``metric``; a line is an alg,
-    or ``alg KEY=value`` with ``group_by``; rows failing a ``where`` column=value are dropped."""
+    or ``alg KEY=value`` with ``group_by``; rows failing a ``where`` column=value are dropped.
+    Raises MalformedCsv for a file that is not a whole runs.csv (no CURVE_COLUMNS, a row with
+    more or fewer fields than the header, a t_env or value that is not a number), so that no
+    curve is drawn from part of one; ValueError for a ``group_by`` / ``where`` column it lacks."""
     where = where or {}
     curves: dict[str, dict[str, dict[str, list[tuple[float, float]]]]] = {}
     with open(path, newline="") as f:
         reader = csv.DictReader(f)
-        missing = [c for c in [group_by, *where] if c and c not in (reader.fieldnames or [])]
-        if missing:
-            raise ValueError(f"{path} has no column {', '.join(missing)} "
-                           f"(add it with: collect.py --keys {','.join(missing)})")
-        for row in reader:
-            if row["metric"] != metric or any(row[k] != v for k, v in where.items()):
-                continue
-            line = f"{row['alg']} {group_by}={row[group_by]}" if group_by else row["alg"]
-            points = curves.setdefault(env_label(row["env"], row["map"]), {}).setdefault(line, {})
-            points.setdefault(row["run"], []).append((float(row["t_env"]), float(row["value"])))
+        try:
+            columns = reader.fieldnames or []
+            absent = [c for c in CURVE_COLUMNS if c not in columns]
+            if absent:
+                raise MalformedCsv(f"{path}: no column {', '.join(absent)}: not a runs.csv of collect.py")
+            missing = [c for c in [group_by, *where] if c and c not in columns]
+            if missing:
+                raise ValueError(f"{path} has no column {', '.join(missing)} "
+                                 f"(add it with: collect.py --keys {','.join(missing)})")
+            for row in reader:
+                if None in row or None in row.values():
+                    raise MalformedCsv(f"{path} line {reader.line_num}: not the header's {len(columns)} fields "
+                                       f"(a file cut short, or not written by collect.py)")
+                if row["metric"] != metric or any(row[k] != v for k, v in where.items()):
+                    continue
+                line = f"{row['alg']} {group_by}={row[group_by]}" if group_by else row["alg"]
+                points = curves.setdefault(env_label(row["env"], row["map"]), {}).setdefault(line, {})
+                at = (path, reader.line_num, row)
+                points.setdefault(row["run"], []).append((number(*at, "t_env"), number(*at, "value")))
+        except (csv.Error, UnicodeDecodeError) as err:
+            at_line = f"{path} line {reader.line_num}" if reader.line_num else str(path)  # 0: in the header
+            raise MalformedCsv(f"{at_line}: {err}") from None
     return {env: {line: {run: tuple(np.array(v) for v in zip(*sorted(pts))) for run, pts in runs.items()}
                   for line, runs in lines.items()} for env, lines in curves.items()}
+
+
+def number(path: Path, line: int, row: dict[str, str], column: str) -> float:
+    """``row[column]`` of a runs.csv row as a number (NaN and inf are numbers: a diverged run logs
+    them); raises MalformedCsv naming the file, line and column of a text that is not one."""
+    try:
+        return float(row[column])
+    except ValueError:
+        raise MalformedCsv(f"{path} line {line}: {column} {row[column]!r} is not a number") from None
 
 
 def band(runs: dict[str, tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -131,7 +161,8 @@ def _order(name: str, lines: list[str]) -> tuple[int, str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Draw the figure the flags describe; 0 on success, 2 for a missing file, column or env."""
+    """Draw the figure the flags describe; 0 on success, 1 for a malformed runs.csv, 2 for a
+    missing file, column or env."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--csv", type=Path, default=Path("results/collected/runs.csv"))
     parser.add_argument("--results", type=Path, default=None,
@@ -154,6 +185,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         curves = keep_algs(read_curves(args.csv, args.metric, args.group_by, where), algs)
         paths = plot(curves, args.metric, args.out, [e for e in args.envs.split(",") if e], algs, args.title)
+    except MalformedCsv as err:
+        print(f"plot_curves: {err}", file=sys.stderr)
+        return 1
     except (OSError, ValueError) as err:
         print(f"plot_curves: {err}", file=sys.stderr)
         return 2

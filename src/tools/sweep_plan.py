@@ -6,11 +6,15 @@ four (overrides sorted, values parsed as YAML so ``lr=0.001`` on the command lin
 ``lr: 0.001`` in a grid file agree); it names the run in the sweep's books and logs.
 
 A spec counts as completed when some ``<results>/sacred/*/*/*/run.json`` has status COMPLETED
-and the ``config.json`` beside it agrees with the config the spec builds today
-(``utils.config.build_config``) on every key both have, except EXECUTION_KEYS. Keys only one side
-has are skipped, so adding a key to config/default.yaml does not invalidate finished runs; and
-``resume`` is an execution key, so a resumed run's record counts as the run it continues. A run
-in a run archive (``utils/run_archive.py``) counts as completed on the same terms.
+and the ``config.json`` beside it is the config the spec builds today (``utils.config.build_config``),
+EXECUTION_KEYS aside (``configs_agree``): it names a run (name, env, env_args, seed:
+``utils.run_records.config_defect``), every key it has agrees, and every key it lacks is one added
+to config/default.yaml after it was recorded, whose value in the spec is the one the code had
+before the key existed (``value_before_key``), so that a new key does not invalidate finished
+runs while a run the old code could not have made is never taken for done. ``resume`` is an
+execution key, so a resumed run's record counts as the run it continues. A COMPLETED record whose
+config.json is unreadable or names no run counts for no spec (``corrupt_records`` lists them). A
+run in a run archive (``utils/run_archive.py``) counts as completed on the same terms.
 
 A spec is running elsewhere while another sweep holds its claim (tools/sweep_task.py), a resume
 by hand holds its run lock, or a matching RUNNING record of someone else (a run by hand) has a
@@ -26,21 +30,31 @@ import itertools
 import json
 import time
 from dataclasses import dataclass, field
+from datetime import datetime
+from functools import lru_cache
 from pathlib import Path
 from typing import Any, Iterable
 
 import yaml
 
 from tools.sweep_task import claim_dir, lock_holder, models_dir, run_token
-from utils.config import CONFIG_DIR, build_config
+from utils.config import CONFIG_DIR, build_config, load_yaml
 from utils.run_archive import ArchivedRun
-from utils.run_records import record_status, record_token, utc_now
+from utils.run_records import RecordError, config_defect, read_config, record_status, record_token, utc_now
 
 # Keys that choose where and how a run executes, not what it computes: they are passed to the
 # run but ignored by the run key and by the completed-run match (checkpoints and resumes leave
 # a run's numbers as they are: docs/lifecycle.md).
 EXECUTION_KEYS = frozenset({"local_results_path", "torch_threads", "use_cuda", "use_tensorboard", "save_model",
                             "save_model_interval", "keep_checkpoints", "resume"})
+# A record made before a config key existed lacks it, and is a run of what the code did then. A key
+# is added with that behaviour as its default (a new behaviour is opted into by alg configs, as
+# DIOMIX's kl_grad_scale is), so its default stands for those records; the keys added otherwise are
+# here, with what the code did before them. A key added with a new behaviour as its default must
+# come here too, or the sweep takes old runs for new ones.
+VALUES_BEFORE_KEYS: dict[str, Any] = {
+    "option_trunk_grad": True,  # before it, L_Omega and L_lambda trained the GRU trunk too (default: they stop at it)
+}
 
 
 class SweepError(ValueError):
@@ -170,28 +184,73 @@ def expected_config(spec: RunSpec, config_dir: Path = CONFIG_DIR) -> dict[str, A
     return build_config(spec.alg, spec.env, [f"seed={spec.seed}", *spec.override_items()], config_dir)
 
 
-def configs_agree(expected: dict[str, Any], recorded: dict[str, Any]) -> bool:
-    """True when the two configs agree on every key both have, EXECUTION_KEYS aside."""
-    shared = (set(expected) & set(recorded)) - EXECUTION_KEYS
-    return all(expected[k] == recorded[k] for k in shared)
+# What a record lacking a key that has no default is taken to hold: nothing any config holds.
+NO_VALUE = object()
+
+
+@lru_cache(maxsize=None)
+def schema_defaults() -> dict[str, Any]:
+    """config/default.yaml: every key's default (read once per process)."""
+    return load_yaml(CONFIG_DIR / "default.yaml")
+
+
+def value_before_key(key: str) -> Any:
+    """The value whose behaviour the code had before config key ``key`` existed: VALUES_BEFORE_KEYS's,
+    else its default (NO_VALUE, equal to nothing, for a key config/default.yaml does not have)."""
+    return VALUES_BEFORE_KEYS[key] if key in VALUES_BEFORE_KEYS else schema_defaults().get(key, NO_VALUE)
+
+
+def configs_agree(expected: dict[str, Any], recorded: Any) -> bool:
+    """True when ``recorded`` is a config of the run that ``expected`` (a built config, with every
+    key of config/default.yaml) describes, EXECUTION_KEYS aside: it names a run (``config_defect``:
+    name, env, env_args and seed present), every key of ``expected`` it has agrees (env_args entry
+    for entry), and every key it lacks has in ``expected`` the value the code had before that key
+    existed (``value_before_key``). Keys only ``recorded`` has (since removed) are not compared."""
+    if config_defect(recorded):
+        return False
+    return all(recorded[key] == value if key in recorded else value_before_key(key) == value
+               for key, value in expected.items() if key not in EXECUTION_KEYS)
+
+
+def _status_of(run_json: Path, now: datetime) -> str | None:
+    """The ``record_status`` of the record whose run.json is ``run_json``; None when run.json
+    cannot be read (a record being written, or a broken one: it has no status)."""
+    try:
+        return record_status(json.loads(run_json.read_text()), now)
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError):
+        return None
 
 
 def records_with_status(results: Path, status: str) -> list[tuple[Path, dict[str, Any], str]]:
     """(run dir, recorded config, its run's token or "") of every sacred run under ``results/sacred``
-    whose ``record_status`` is ``status`` (COMPLETED, RUNNING for a live run, DEAD, ...)."""
+    whose ``record_status`` is ``status`` (COMPLETED, RUNNING for a live run, DEAD, ...) and whose
+    config.json names a run (``utils.run_records.read_config``; ``corrupt_records`` lists the others)."""
     records = []
     now = utc_now()
     for run_json in sorted(Path(results).glob("sacred/*/*/*/run.json")):
+        if _status_of(run_json, now) != status:
+            continue
         try:
-            run = json.loads(run_json.read_text())
-            if record_status(run, now) != status:
-                continue
-            config = json.loads((run_json.parent / "config.json").read_text())
-            token = record_token(run_json.parent)
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError):
-            continue  # a record being written, or a broken one: it matches no status
-        records.append((run_json.parent, config, token))
+            config = read_config(run_json.parent / "config.json")
+        except RecordError:
+            continue  # matches no spec; a COMPLETED one is reported by corrupt_records
+        records.append((run_json.parent, config, record_token(run_json.parent)))
     return records
+
+
+def corrupt_records(results: Path) -> dict[Path, str]:
+    """``{run dir: why}`` of the COMPLETED records under ``results/sacred`` whose config.json is
+    unreadable or names no run: done by their run.json, they count for no spec."""
+    corrupt = {}
+    now = utc_now()
+    for run_json in sorted(Path(results).glob("sacred/*/*/*/run.json")):
+        if _status_of(run_json, now) != "COMPLETED":
+            continue
+        try:
+            read_config(run_json.parent / "config.json")
+        except RecordError as err:
+            corrupt[run_json.parent] = str(err)
+    return corrupt
 
 
 def spec_token(spec: RunSpec, config: dict[str, Any]) -> str:

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from utils.json_archive import read_entries, write_entries
+from utils.run_records import config_defect, series_defect
 
 FORMAT = "diomix run archive"
 VERSION = 1
@@ -47,24 +48,27 @@ def read_archive(path: Path) -> list[ArchivedRun]:
 
 
 def _parse_run(path: Path, index: int, entry: Any) -> ArchivedRun:
-    """One ``runs`` entry, checked field by field."""
+    """One ``runs`` entry, checked field by field: a config that names its run (name, env, env_args
+    and seed: ``utils.run_records.config_defect``) and whole metrics (integer steps, numeric values,
+    as many of each: ``series_defect``), so that an archived run is never any spec's and never a
+    shorter curve."""
     where = f"run archive {path}: runs[{index}]"
     if not isinstance(entry, dict):
         raise ArchiveError(f"{where} is not an object")
     run, config, metrics, start = (entry.get(k) for k in ("run", "config", "metrics", "start_time"))
     if not isinstance(run, str) or not run:
         raise ArchiveError(f"{where}: \"run\" must be a non-empty string")
-    if not isinstance(config, dict) or not isinstance(config.get("name"), str) or not isinstance(config.get("seed"), int):
-        raise ArchiveError(f"{where} ({run}): \"config\" must be a run's config (with its name and seed)")
+    defect = config_defect(config)
+    if defect:
+        raise ArchiveError(f"{where} ({run}): \"config\" must be a run's config: {defect}")
     if not isinstance(start, str):
         raise ArchiveError(f"{where} ({run}): \"start_time\" must be a string")
     if not isinstance(metrics, dict):
         raise ArchiveError(f"{where} ({run}): \"metrics\" must be an object")
     for name, series in metrics.items():
-        steps = series.get("steps") if isinstance(series, dict) else None
-        values = series.get("values") if isinstance(series, dict) else None
-        if not isinstance(steps, list) or not isinstance(values, list) or len(steps) != len(values):
-            raise ArchiveError(f"{where} ({run}): metric {name!r} needs \"steps\" and \"values\" lists of one length")
+        defect = series_defect(series)
+        if defect:
+            raise ArchiveError(f"{where} ({run}): metric {name!r} {defect}")
     return ArchivedRun(run, config, metrics, start)
 
 

@@ -1,6 +1,7 @@
 """collect.py on a fixture results tree with known numbers."""
 import csv
 import json
+import shutil
 from datetime import timedelta
 
 import pytest
@@ -241,3 +242,85 @@ def test_a_broken_archive_exits_2_and_is_left_as_it_is(results, tmp_path, capsys
     assert main(["--results", str(results), "--archive", str(archive)]) == 2
     assert f"run archive {archive}: not a run archive" in capsys.readouterr().err
     assert archive.read_text() == '{"format": "something else"}'
+
+
+def resumed_run(results, predecessor_metrics):
+    """seed 0 of qmix on mpe_spread: record 1 killed after a checkpoint at 200 (its metrics.json
+    ``predecessor_metrics``, None: the record is gone), record 2 resumed from it; and seed 1, whole."""
+    write_run(results, 1, "qmix", "mpe_spread", 0, [1.0, 2.0, 3.0], status="INTERRUPTED")
+    write_run(results, 2, "qmix", "mpe_spread", 0, [0.0, 0.0, 4.0, 5.0])
+    write_run(results, 3, "qmix", "mpe_spread", 1, [1.0, 2.0, 3.0, 4.0])
+    runs = results / "sacred" / "mpe_spread" / "qmix"
+    (runs / "1" / "info.json").write_text(json.dumps({"token": "tok"}))
+    (runs / "2" / "info.json").write_text(json.dumps({"token": "tok", "resumed_from": f"{results}/models/tok/200"}))
+    if predecessor_metrics is None:
+        shutil.rmtree(runs / "1")
+    else:
+        (runs / "1" / "metrics.json").write_text(predecessor_metrics)
+    return runs
+
+
+@pytest.mark.parametrize(("predecessor", "why"), [
+    ('{"test_return_mean": {"steps": [100, 200], "val', "1/metrics.json: cannot read it as JSON"),
+    ('{"test_return_mean": {"steps": [100, 200, 300], "values": [1.0]}}',
+     "1/metrics.json: metric 'test_return_mean' needs \"steps\" and \"values\" lists of one length"),
+    (None, "holds no earlier record of token tok: what the run logged up to t_env 200 is lost"),
+], ids=["truncated", "length mismatch", "gone"])
+def test_a_resumed_run_whose_predecessor_is_corrupt_is_not_counted_nor_archived(tmp_path, capsys, predecessor, why):
+    """Its curve would start at the checkpoint: the run is named as corrupt, and neither the tables
+    nor the archive hold a shorter curve of it."""
+    results, out, archive = tmp_path / "results", tmp_path / "out", tmp_path / "grid.json"
+    resumed_run(results, predecessor)
+    assert main(["--results", str(results), "--out", str(out), "--archive", str(archive)]) == 0
+    err = capsys.readouterr().err
+    assert "not counted: corrupt mpe_spread/qmix/2: " in err and why in err
+    assert {r["seed"] for r in read(out / "runs.csv")} == {"1"}
+    assert [e["config"]["seed"] for e in json.loads(archive.read_text())["runs"]] == [1]
+
+
+@pytest.mark.parametrize(("metrics", "why"), [
+    ({"test_return_mean": {"steps": [1, 2, 3], "values": [1]}},
+     "metric 'test_return_mean' needs \"steps\" and \"values\" lists of one length (steps: 3, values: 1)"),
+    ({"test_return_mean": {"steps": [1, 2], "values": [1.0, "NaN"]}},
+     "metric 'test_return_mean' needs numeric values: values[1] is str \"NaN\""),
+    ({"test_return_mean": {"steps": ["100"], "values": [1.0]}},
+     "metric 'test_return_mean' needs integer steps: steps[0] is str \"100\""),
+    ({"test_return_mean": {"steps": [1]}}, "metric 'test_return_mean' needs \"steps\" and \"values\" lists of one length"),
+    ([1, 2], "the metrics are list [1, 2], not a mapping"),
+    ('{"test_return_mean": {"steps": [1', "cannot read it as JSON"),
+], ids=["length mismatch", "string NaN", "string step", "no values", "a list", "truncated"])
+def test_a_record_whose_metrics_are_not_whole_curves_is_not_counted(tmp_path, capsys, metrics, why):
+    results, out = tmp_path / "results", tmp_path / "out"
+    write_run(results, 1, "qmix", "mpe_spread", 0, [1.0, 2.0])
+    write_run(results, 2, "qmix", "mpe_spread", 1, [1.0, float("nan")])  # a diverged run's NaN is a number
+    bad = results / "sacred" / "mpe_spread" / "qmix" / "1" / "metrics.json"
+    bad.write_text(metrics if isinstance(metrics, str) else json.dumps(metrics))
+    assert main(["--results", str(results), "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert f"not counted: corrupt mpe_spread/qmix/1: {bad}: {why}" in err
+    assert {r["run"] for r in read(out / "runs.csv")} == {"mpe_spread/qmix/2"}
+    assert main(["--results", str(results), "--out", str(out), "--envs", "mpe_spread", "--where", "seed=0"]) == 1
+
+
+@pytest.mark.parametrize("config", ["{}", "[1, 2]", '{"name": "qmix", "seed": 0}'], ids=["empty", "a list", "partial"])
+def test_a_completed_record_whose_config_names_no_run_is_not_counted(tmp_path, capsys, config):
+    results = tmp_path / "results"
+    write_run(results, 1, "qmix", "mpe_spread", 0, [1.0, 2.0])
+    write_run(results, 2, "qmix", "mpe_spread", 1, [1.0, 3.0])
+    (results / "sacred" / "mpe_spread" / "qmix" / "1" / "config.json").write_text(config)
+    assert main(["--results", str(results), "--out", str(tmp_path / "out")]) == 0
+    assert "not counted: corrupt mpe_spread/qmix/1: " in capsys.readouterr().err
+    assert {r["run"] for r in read(tmp_path / "out" / "runs.csv")} == {"mpe_spread/qmix/2"}
+
+
+def test_an_archive_with_values_that_are_not_numbers_is_refused_and_left_as_it_is(results, tmp_path, capsys):
+    archive = tmp_path / "grid.json"
+    config = {"name": "qmix", "env": "mpe_spread", "env_args": {}, "seed": 0}
+    entry = {"run": "x", "start_time": "", "config": config,
+             "metrics": {"test_return_mean": {"steps": [1, 2], "values": ["a", "b"]}}}
+    text = json.dumps({"format": "diomix run archive", "version": 1, "runs": [entry]})
+    archive.write_text(text)
+    assert main(["--results", str(results), "--archive", str(archive)]) == 2
+    assert (f"run archive {archive}: runs[0] (x): metric 'test_return_mean' needs numeric values: values[0] is str"
+            in capsys.readouterr().err)
+    assert archive.read_text() == text

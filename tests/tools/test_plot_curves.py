@@ -95,3 +95,32 @@ def test_runs_as_a_script():
     script = Path(__file__).resolve().parents[2] / "src" / "tools" / "plot_curves.py"
     done = subprocess.run([sys.executable, str(script), "--help"], capture_output=True, text=True)
     assert done.returncode == 0 and "--results" in done.stdout
+
+
+HEADER = "alg,env,map,seed,t_env,metric,value,run\n"
+ROW = "qmix,mpe_spread,,0,{t},test_return_mean,{v},mpe_spread/qmix/1\n"
+
+
+@pytest.mark.parametrize(("text", "why"), [
+    (HEADER + ROW.format(t=100, v=1.0) + "qmix,mpe_spread,,0,200,test_return_mean\n",
+     " line 3: not the header's 8 fields"),
+    (HEADER + ROW.format(t=100, v=1.0) + ROW.format(t=200, v="2.0,extra"), " line 3: not the header's 8 fields"),
+    (HEADER + ROW.format(t=100, v="abc"), " line 2: value 'abc' is not a number"),
+    (HEADER + ROW.format(t="", v=1.0), " line 2: t_env '' is not a number"),
+    ("seed,value\n0,1.0\n", ": no column alg, env, map, t_env, metric, run: not a runs.csv of collect.py"),
+    ("", ": no column alg, env, map, t_env, metric, value, run"),
+], ids=["fewer fields", "more fields", "value not a number", "t_env empty", "not a runs.csv", "empty"])
+def test_a_malformed_runs_csv_is_an_error_naming_the_file_and_the_line(tmp_path, capsys, text, why):
+    path = tmp_path / "runs.csv"
+    path.write_text(text)
+    out = tmp_path / "fig"
+    assert main(["--csv", str(path), "--metric", "test_return_mean", "--out", str(out)]) == 1
+    assert f"plot_curves: {path}{why}" in capsys.readouterr().err
+    assert not out.with_suffix(".png").exists()
+
+
+def test_nan_values_draw(tmp_path):
+    """collect.py writes a diverged run's NaN as nan: a number, not a malformed file."""
+    path = tmp_path / "runs.csv"
+    path.write_text(HEADER + ROW.format(t=100, v=1.0) + ROW.format(t=200, v="nan"))
+    assert main(["--csv", str(path), "--metric", "test_return_mean", "--out", str(tmp_path / "fig")]) == 0

@@ -87,10 +87,50 @@ def test_completed_runs_are_found_by_config(tmp_path):
     assert found == {specs[0].key: done, specs[2].key: results / "sacred" / "mpe_spread" / "qmix" / "4"}
 
 
-def test_configs_agree_skips_keys_one_side_lacks():
-    assert configs_agree({"lr": 0.1, "new_key": 3}, {"lr": 0.1, "old_key": 1})
-    assert not configs_agree({"lr": 0.1}, {"lr": 0.2})
-    assert configs_agree({"lr": 0.1, "local_results_path": "a"}, {"lr": 0.1, "local_results_path": "b"})
+def without(config, *keys):
+    return {k: v for k, v in config.items() if k not in keys}
+
+
+def test_a_record_is_a_specs_run_only_when_its_whole_config_is():
+    """name, env, every env_args entry, seed and every override must be in the record and agree; a
+    key the record lacks must be one added since, whose value in the spec is what the code did before it."""
+    expected = expected_config(RunSpec("qmix", "smax_2s3z", 1, (("lr", 0.0005),)))
+    assert configs_agree(expected, dict(expected))
+    assert configs_agree(expected, {**expected, "local_results_path": "elsewhere", "torch_threads": 9})  # execution keys
+    assert configs_agree(expected, {**expected, "a_removed_key": 1})  # gone from config/default.yaml: not compared
+    # made before log_diagnostics and option_target existed: the code then did what their defaults do
+    assert configs_agree(expected, without(expected, "log_diagnostics", "option_target", "kl_grad_scale"))
+    # made before option_trunk_grad existed, when every DIOMIX loss term trained the trunk: not false
+    assert expected["option_trunk_grad"] is False and not configs_agree(expected, without(expected, "option_trunk_grad"))
+    for key in ("name", "env", "env_args", "seed"):
+        assert not configs_agree(expected, without(expected, key)), key
+    for changes in ({"seed": 2}, {"seed": True}, {"name": "vdn"}, {"env": "mpe_spread"}, {"lr": 0.001},
+                    {"env_args": {**expected["env_args"], "map_name": "3m"}},
+                    {"env_args": without(expected["env_args"], "reward_scale")}):
+        assert not configs_agree(expected, {**expected, **changes}), changes
+    diagnosed = expected_config(RunSpec("qmix", "smax_2s3z", 1, (("log_diagnostics", True), ("lr", 0.0005))))
+    assert not configs_agree(diagnosed, without(diagnosed, "log_diagnostics"))  # old code logged no diagnostics
+    for broken in ({}, [1, 2], None, {"name": "qmix", "seed": 1}, without(expected, "env_args")):
+        assert not configs_agree(expected, broken), broken
+
+
+@pytest.mark.parametrize("config_text", ["{}", "[1, 2]", '{"name": "qmix", "seed": 0}', '{"name": "qmix", "seed',
+                                         '{"name": "qmix", "env": "mpe_spread", "env_args": [], "seed": 0}'],
+                         ids=["empty", "a list", "partial", "truncated", "env_args not a mapping"])
+def test_a_completed_record_whose_config_names_no_run_completes_no_spec_and_is_reported_once(tmp_path, capsys,
+                                                                                          config_text):
+    from sweep import main
+
+    results = tmp_path / "results"
+    run_dir = results / "sacred" / "mpe_spread" / "qmix" / "1"
+    run_dir.mkdir(parents=True)
+    (run_dir / "run.json").write_text('{"status": "COMPLETED"}')
+    (run_dir / "config.json").write_text(config_text)
+    assert main(["--config=qmix", "--env-config=mpe_spread,mpe_facmac_tag", "--seeds=0-1", "--dry-run",
+                 "with", f"local_results_path={results}"]) == 0
+    out, err = capsys.readouterr()
+    assert "4 runs, 0 already completed, 0 running elsewhere, 4 to run" in out
+    assert err.count("not counted: corrupt") == 1 and f"not counted: corrupt {run_dir / 'config.json'}: " in err
 
 
 def test_retry_bookkeeping_and_eta():
@@ -173,3 +213,16 @@ def test_archived_runs_count_as_completed_by_config(tmp_path, capsys):
     archive.write_text("[]")
     assert main(argv) == 2
     assert f"sweep error: run archive {archive}: not a run archive" in capsys.readouterr().err
+
+
+def test_an_archived_run_without_its_env_is_no_specs_and_the_sweep_says_which(tmp_path, capsys):
+    """{"name": "vdn", "seed": 1} once counted as vdn seed 1 on every env; now the archive is refused."""
+    from sweep import main
+
+    archive = tmp_path / "grid.json"
+    entry = {"run": "vdn_seed1", "start_time": "", "config": {"name": "vdn", "seed": 1}, "metrics": {}}
+    archive.write_text(json.dumps({"format": "diomix run archive", "version": 1, "runs": [entry]}))
+    assert main(["--config=vdn", "--env-config=mpe_spread,mpe_facmac_tag", "--seeds=0-1", "--dry-run",
+                 "--archive", str(archive), "with", f"local_results_path={tmp_path / 'results'}"]) == 2
+    assert (f"sweep error: run archive {archive}: runs[0] (vdn_seed1): \"config\" must be a run's config: "
+            "the config lacks env, env_args") in capsys.readouterr().err

@@ -5,11 +5,13 @@ import pytest
 
 from utils.run_archive import ArchiveError, ArchivedRun, read_archive, write_archive
 
+IDENTITY = {"name": "qmix", "env": "smax", "env_args": {"map_name": "3m"}, "seed": 0}
+
 
 def a_run(token="qmix_smax_3m_seed0_0123456789ab", seed=0):
     metrics = {"test_return_mean": {"steps": [100, 200], "values": [1.5, float("nan")]},
                "loss": {"steps": [50], "values": [0.3]}, "diag_mixer_slope": {"steps": [50], "values": [1e-6]}}
-    return ArchivedRun(token, {"name": "qmix", "seed": seed, "lr": 0.0005}, metrics, "2026-12-18T11:00:00")
+    return ArchivedRun(token, {**IDENTITY, "seed": seed, "lr": 0.0005}, metrics, "2026-12-18T11:00:00")
 
 
 def test_round_trip_keeps_configs_and_only_test_and_diagnostic_metrics_one_line_per_run(tmp_path):
@@ -18,7 +20,7 @@ def test_round_trip_keeps_configs_and_only_test_and_diagnostic_metrics_one_line_
     write_archive(path, [a_run("b_run", 1), a_run("a_run", 0)])
     runs = read_archive(path)
     assert [r.run for r in runs] == ["a_run", "b_run"]
-    assert runs[1].config == {"name": "qmix", "seed": 1, "lr": 0.0005} and runs[1].start_time == "2026-12-18T11:00:00"
+    assert runs[1].config == {**IDENTITY, "seed": 1, "lr": 0.0005} and runs[1].start_time == "2026-12-18T11:00:00"
     # training metrics stay out of the archive; the diagnostics of log_diagnostics go in
     assert list(runs[0].metrics) == ["diag_mixer_slope", "test_return_mean"]
     steps, values = runs[0].metrics["test_return_mean"]["steps"], runs[0].metrics["test_return_mean"]["values"]
@@ -36,7 +38,8 @@ def test_round_trip_keeps_configs_and_only_test_and_diagnostic_metrics_one_line_
     ('{"format": "diomix run archive", "version": 1, "runs": [{"run": "x", "start_time": "", "metrics": {},'
      ' "config": {"name": "qmix"}}]}', "runs[0] (x): \"config\" must be a run's config"),
     ('{"format": "diomix run archive", "version": 1, "runs": [{"run": "x", "start_time": "", "config":'
-     ' {"name": "qmix", "seed": 0}, "metrics": {"test_return_mean": {"steps": [1, 2], "values": [0.5]}}}]}',
+     ' {"name": "qmix", "env": "smax", "env_args": {}, "seed": 0},'
+     ' "metrics": {"test_return_mean": {"steps": [1, 2], "values": [0.5]}}}]}',
      "metric 'test_return_mean' needs \"steps\" and \"values\" lists of one length"),
 ])
 def test_a_broken_archive_is_refused_naming_the_file(tmp_path, text, message):
@@ -51,3 +54,53 @@ def test_the_written_file_is_plain_json(tmp_path):
     path = write_archive(tmp_path / "grid.json", [a_run()])
     data = json.loads(path.read_text())
     assert data["format"] == "diomix run archive" and data["version"] == 1 and len(data["runs"]) == 1
+
+
+def archive_text(config=None, metrics=None):
+    entry = {"run": "vdn_mpe_spread_seed1_abc", "start_time": "", "config": IDENTITY if config is None else config,
+             "metrics": metrics or {}}
+    return json.dumps({"format": "diomix run archive", "version": 1, "runs": [entry]})
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    (archive_text({"name": "vdn", "seed": 1}), "lacks env, env_args"),
+    (archive_text({**IDENTITY, "env_args": ["3m"]}), "env_args = ['3m'] is not dict"),
+    (archive_text({**IDENTITY, "seed": "1"}), "seed = '1' is not int"),
+    (archive_text({**IDENTITY, "seed": True}), "seed = True is not int"),
+    (archive_text(metrics={"test_return_mean": {"steps": [1, 2, 3], "values": [1.0]}}),
+     "metric 'test_return_mean' needs \"steps\" and \"values\" lists of one length (steps: 3, values: 1)"),
+    (archive_text(metrics={"test_return_mean": {"steps": [1, 2], "values": [1.0, "NaN"]}}),
+     "metric 'test_return_mean' needs numeric values: values[1] is str \"NaN\""),
+    (archive_text(metrics={"test_return_mean": {"steps": [1, 2], "values": [1.0, None]}}),
+     "needs numeric values: values[1] is NoneType null"),
+    (archive_text(metrics={"test_return_mean": {"steps": [1, 2.5], "values": [1.0, 2.0]}}),
+     "needs integer steps: steps[1] is float 2.5"),
+], ids=["partial config", "env_args not a mapping", "seed a string", "seed a bool", "length mismatch", "string NaN",
+        "null value", "float step"])
+def test_an_entry_that_names_no_run_or_holds_a_curve_that_is_not_whole_is_refused(tmp_path, text, message):
+    path = tmp_path / "grid.json"
+    path.write_text(text)
+    with pytest.raises(ArchiveError) as err:
+        read_archive(path)
+    assert f"run archive {path}: runs[0] (vdn_mpe_spread_seed1_abc): " in str(err.value) and message in str(err.value)
+
+
+def test_nan_and_inf_values_and_int_values_are_numbers(tmp_path):
+    path = tmp_path / "grid.json"
+    path.write_text(archive_text(metrics={"test_return_mean": {"steps": [1, 2, 3], "values": [float("nan"), float("inf"), 2]}}))
+    (run,) = read_archive(path)
+    assert run.metrics["test_return_mean"]["values"][2] == 2
+
+
+def test_every_committed_run_archive_reads():
+    """The runs archived by older code name their runs and hold whole curves (docs/results/*.json,
+    the option traces' archives aside)."""
+    from pathlib import Path
+
+    from utils.run_archive import FORMAT
+
+    files = sorted((Path(__file__).resolve().parents[2] / "docs" / "results").glob("*.json"))
+    archives = [p for p in files if json.loads(p.read_text()).get("format") == FORMAT]
+    assert len(archives) >= 2
+    for path in archives:
+        assert read_archive(path), path
