@@ -26,7 +26,7 @@ class BasicMAC:
     restart at every episode start.
     """
 
-    # The agent kind it drives (an agent class's ``kind``; checked by controllers/compatibility.py).
+    # The agent kind it drives (an agent class's ``kind``; checked by learners/compatibility.py).
     kind = "actions"
     # Batch fields this controller writes beyond the runner's own (see components/scheme.py).
     extra_scheme: dict = {}

@@ -37,7 +37,7 @@ class QLearner:
     ``extra_terms`` to add its own ``diag_*`` stats.
     """
 
-    # The controller kinds whose output this learner reads (controllers/compatibility.py).
+    # The controller kinds whose output this learner reads (learners/compatibility.py).
     controller_kinds: tuple[str, ...] = ("actions",)
 
     def __init__(self, mac, scheme: dict, logger, args: SimpleNamespace):

@@ -17,7 +17,7 @@ class RNNAgent(nn.Module):
     ``nn.GRU`` call; rollouts call it with T = 1; ``starts`` marks episode starts inside a row (chunks).
     """
 
-    # what the controllers that drive it must expect (controllers/compatibility.py)
+    # what the controllers that drive it must expect (learners/compatibility.py)
     kind = "actions"
 
     def __init__(self, input_shape: int, n_actions: int, hidden_dim: int, init_scale: float = 1.0,
