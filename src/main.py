@@ -13,7 +13,7 @@ from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
-from preflight import check_checkpoints, check_components, check_writable
+from preflight import check_checkpoints, check_components, check_host, check_writable
 from runs.names import env_label
 from utils.checkpoint import CheckpointError, find_checkpoint
 from utils.cli import parse_argv
@@ -36,6 +36,7 @@ def main(argv: list[str]) -> int:
     try:
         alg, env, overrides = parse_argv(argv)
         config = build_config(alg, env, overrides)
+        check_host(config)  # use_cuda and torch_threads: the command line's, also when resuming
         check_components(config)
         config = check_checkpoints(config)
         check_writable(config)

@@ -1,9 +1,11 @@
 """Checks made before a run starts, so that bad input stops it with exit 2 and writes nothing:
-registry names and their fit, env_args, the replay buffer against the memory available, that a
-gradient update can happen within t_max, checkpoints against the model, and the results folders.
+registry names and their fit, env_args, the replay buffer and the networks against the memory available, that a
+gradient update can happen within t_max, use_cuda and torch_threads against this host, checkpoints against
+the model, and the results folders (not a file or a dangling symlink, writable).
 Used by main.py and the tools."""
 from __future__ import annotations
 
+import os
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -43,6 +45,7 @@ def check_components(config: dict[str, Any]) -> None:
     env_info = env.get_env_info()
     env.close()
     check_buffer_fits(config, env_info, macs[config["mac"]].extra_scheme)
+    check_model_fits(config, env_info)
     if not config["evaluate"]:
         check_can_train(config, env_info["episode_limit"])
 
@@ -69,6 +72,42 @@ def check_buffer_fits(config: dict[str, Any], env_info: dict[str, Any], extra_sc
             f"({per_episode / 2**20:.1f} MiB each) but only {available / 2**30:.1f} GiB are available; "
             f"use buffer_size <= {int(available // per_episode)}"
         )
+
+
+def least_parameter_count(config: dict[str, Any], env_info: dict[str, Any]) -> int:
+    """A lower bound on the parameters of one copy of the agent network and the mixer: every agent
+    (rnn, option_rnn, ldsa) has at least Linear(obs, H) -> GRU(H, H) -> a head of >= (H + 1) x n_actions
+    weights and biases (its real input also holds the last action and agent id); a qmix mixer adds its four
+    hypernetworks. Only a lower bound, so that check_model_fits never refuses a config that fits."""
+    hidden, obs, actions = config["rnn_hidden_dim"], env_info["obs_shape"], env_info["n_actions"]
+    agent = (obs * hidden + hidden) + 3 * (2 * hidden * hidden + 2 * hidden) + (hidden * actions + actions)
+    if config["mixer"] != "qmix":
+        return agent
+    state, agents = env_info["state_shape"], env_info["n_agents"]
+    embed, hyper = config["mixing_embed_dim"], config["hypernet_embed"]
+    mixer = (state * hyper + hyper + hyper * embed * agents + embed * agents  # hyper_w1
+             + state * embed + embed  # hyper_b1
+             + state * hyper + hyper + hyper * embed + embed  # hyper_w2
+             + state * embed + embed + embed + 1)  # hyper_b2
+    return agent + mixer
+
+
+def check_model_fits(config: dict[str, Any], env_info: dict[str, Any]) -> None:
+    """Refuse networks whose float32 parameters cannot fit in the memory available now (e.g.
+    rnn_hidden_dim=1000000: terabytes, which would fail only after sacred started). Counted:
+    the online and target copies, built on the host, and on the CPU the optimiser's moments
+    too (adam / adamw two, rmsprop one); gradients and activations are not, so it errs low."""
+    from utils.memory import available_memory_bytes
+
+    copies = 2 + (0 if config["use_cuda"] else 1 if config["optimizer"] == "rmsprop" else 2)
+    needed = 4 * copies * least_parameter_count(config, env_info)
+    available = available_memory_bytes()
+    if available is not None and needed > available:
+        raise ConfigError(
+            f"config key 'rnn_hidden_dim' = {config['rnn_hidden_dim']} (with mixing_embed_dim "
+            f"{config['mixing_embed_dim']}, hypernet_embed {config['hypernet_embed']}): the networks need at least "
+            f"{needed / 2**30:.1f} GiB ({copies} float32 copies of their parameters) but only "
+            f"{available / 2**30:.1f} GiB are available")
 
 
 def most_env_steps(config: dict[str, Any], episode_limit: int) -> int:
@@ -152,6 +191,32 @@ def check_fits_model(config: dict[str, Any], path: Path) -> None:
         job.runner.close_env()
 
 
+def usable_cpus() -> int | None:
+    """The CPUs this process may run on (its affinity mask: a Slurm or taskset limit), else
+    os.cpu_count(); None where neither is known."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count()
+
+
+def check_host(config: dict[str, Any]) -> None:
+    """Refuse ``use_cuda`` without a CUDA device (the run would train on the CPU while its config
+    says use_cuda=True). Warn, not refuse, when ``torch_threads`` exceeds the usable CPUs:
+    PyTorch still runs, only slower (oversubscribed threads), and the count may be meant for
+    another machine (a sweep plans on one host and runs on others)."""
+    import torch
+
+    if config["use_cuda"] and not torch.cuda.is_available():
+        raise ConfigError("config key 'use_cuda' = True but no CUDA device is available (torch.cuda.is_available() "
+                          "is False); set use_cuda=False to train on the CPU")
+    cpus = usable_cpus()
+    if cpus is not None and config["torch_threads"] > cpus:
+        get_console_logger().warning(
+            f"config key 'torch_threads' = {config['torch_threads']} exceeds the {cpus} CPUs this process may use "
+            f"(os.cpu_count() = {os.cpu_count()}): PyTorch will oversubscribe them and run slower")
+
+
 def check_writable(config: dict[str, Any]) -> None:
     """Create the results folders this run writes to and write a probe file in each, so that a
     read-only folder or a full disk stops the run now, not at its first checkpoint hours later
@@ -163,6 +228,9 @@ def check_writable(config: dict[str, Any]) -> None:
     if config["use_tensorboard"]:
         folders.append(results / "tb_logs")
     for folder in folders:
+        blocker = not_a_folder(folder)
+        if blocker:
+            raise ConfigError(f"config key 'local_results_path': results folder {folder} cannot be created: {blocker}")
         try:
             folder.mkdir(parents=True, exist_ok=True)
             with tempfile.TemporaryFile(dir=folder) as probe:
@@ -171,3 +239,15 @@ def check_writable(config: dict[str, Any]) -> None:
                 probe.flush()
         except OSError as err:
             raise ConfigError(f"results folder {folder} is not writable: {err.strerror or err}") from err
+
+
+def not_a_folder(folder: Path) -> str | None:
+    """What stands where ``folder`` or one of its ancestors must be a folder (a file, a dangling
+    symlink, a special file), named with its path; None where mkdir can make it."""
+    for path in (folder, *folder.parents):
+        if path.is_symlink() and not path.exists():
+            return f"{path} is a dangling symlink (to {os.readlink(path)})"
+        if path.exists() and not path.is_dir():
+            kind = "a file" if path.is_file() else "not a folder"
+            return f"{path} is {kind}, not a folder"
+    return None

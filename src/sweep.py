@@ -27,6 +27,7 @@ Exit status: 0 when every run completed, 1 when some failed, 2 for a bad sweep, 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import time
@@ -50,6 +51,9 @@ CONFIG_ERROR = 2
 # run killed after its final save still has one before t_max to resume from.
 SAVE_INTERVAL = 750_000
 KEEP_CHECKPOINTS = 2
+# The most runs one sweep plans: planning builds and checks each run's config (about a
+# millisecond each) and a larger grid is far more than any figure needs; split it instead.
+MAX_RUNS = 10_000
 
 
 def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
@@ -72,7 +76,25 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
     parser.add_argument("--dry-run", action="store_true", help="print the runs to do and the runs to skip, run nothing")
     parser.add_argument("--archive", type=Path, default=None,
                         help="a run archive (collect.py --archive) whose runs count as completed")
-    return parser.parse_args(argv), overrides
+    args = parser.parse_args(argv)
+    check_args(args)
+    return args, overrides
+
+
+def check_args(args: argparse.Namespace) -> None:
+    """Refuse resources and retries no run can use: --cpus-per-run must be > 0 (Ray would pack
+    unboundedly many runs onto a CPU), --gpus-per-run >= 0, both finite, --max-retries >= 0."""
+    if not (math.isfinite(args.cpus_per_run) and args.cpus_per_run > 0):
+        raise SweepError(f"--cpus-per-run={args.cpus_per_run:g}: must be a finite number > 0")
+    if not (math.isfinite(args.gpus_per_run) and args.gpus_per_run >= 0):
+        raise SweepError(f"--gpus-per-run={args.gpus_per_run:g}: must be a finite number >= 0")
+    if args.max_retries < 0:
+        raise SweepError(f"--max-retries={args.max_retries}: must be >= 0 (0: never retry)")
+
+
+def grid_runs(grid: Grid) -> int:
+    """How many runs ``grid`` expands to, without expanding it."""
+    return math.prod((len(grid.algs), len(grid.envs), len(grid.seeds), *(len(v) for v in grid.grid.values())))
 
 
 def build_grid(args: argparse.Namespace, overrides: list[str]) -> Grid:
@@ -136,7 +158,12 @@ def plan(args: argparse.Namespace, overrides: list[str]) -> tuple[list[RunSpec],
     the archive and the run's id), why each spec that runs elsewhere is taken, why each corrupt
     COMPLETED record in the specs' results folders counts for none); raises
     SweepError/ConfigError/ArchiveError."""
-    specs = [with_execution_defaults(s, args.cpus_per_run) for s in build_grid(args, overrides).expand()]
+    grid = build_grid(args, overrides)
+    if grid_runs(grid) > MAX_RUNS:
+        raise SweepError(f"the grid has {grid_runs(grid)} runs ({len(grid.algs)} algs x {len(grid.envs)} env configs x "
+                         f"{len(grid.seeds)} seeds x the --grid values), more than MAX_RUNS {MAX_RUNS}: "
+                         f"split it into smaller sweeps")
+    specs = [with_execution_defaults(s, args.cpus_per_run) for s in grid.expand()]
     configs = {}
     for spec in specs:
         try:

@@ -70,3 +70,85 @@ def test_a_rollout_that_may_run_far_past_t_max_is_a_warning(capsys):
     assert ("one rollout (batch_size_run 8 x episode_limit 63 = 504 env steps at most) is longer than t_max 500: "
             "the run may end as late as t_env 1003") in capsys.readouterr().err
     check_can_train({**config, "batch_size_run": 500}, episode_limit=1)  # a first rollout of t_max steps is fine
+
+
+def test_networks_too_large_for_memory_are_refused_naming_rnn_hidden_dim(tmp_path, capsys, counting_env_cli):
+    results = tmp_path / "results"
+    assert main([*COUNTING, "rnn_hidden_dim=1000000", f"local_results_path={results}"]) == 2
+    err = capsys.readouterr().err
+    assert "config key 'rnn_hidden_dim' = 1000000" in err and "the networks need at least" in err
+    assert "GiB (4 float32 copies of their parameters) but only" in err and "GiB are available" in err
+    assert not results.exists()
+
+
+@pytest.mark.parametrize("agent", ["rnn", "option_rnn", "ldsa"])
+@pytest.mark.parametrize("mixer", ["qmix", "vdn"])
+def test_the_network_estimate_is_a_lower_bound_of_the_real_parameter_count(agent, mixer):
+    from types import SimpleNamespace
+
+    from modules.agents import REGISTRY as agents
+    from modules.mixers import REGISTRY as mixers
+    from preflight import least_parameter_count
+
+    env_info = {"obs_shape": 7, "n_actions": 5, "state_shape": 11, "n_agents": 3}
+    config = {"rnn_hidden_dim": 16, "mixer": mixer, "mixing_embed_dim": 8, "hypernet_embed": 12}
+    extra = {"ldsa": {"n_subtasks": 2, "subtask_dim": 4}}.get(agent, {})
+    net = agents[agent](env_info["obs_shape"], env_info["n_actions"], config["rnn_hidden_dim"], **extra)
+    args = SimpleNamespace(**config, mixer_init_scale=1.0)
+    mix = mixers[mixer](env_info["n_agents"], env_info["state_shape"], args)
+    real = sum(p.numel() for m in (net, mix) for p in m.parameters())
+    estimate = least_parameter_count(config, env_info)
+    assert estimate <= real
+    if agent == "rnn" and mixer == "qmix":
+        assert estimate == real  # exact where the input is just the observation
+
+
+def test_use_cuda_without_a_cuda_device_is_refused_before_anything_is_written(tmp_path, capsys, monkeypatch,
+                                                                              counting_env_cli):
+    import torch
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    results = tmp_path / "results"
+    assert main([*COUNTING, "use_cuda=True", f"local_results_path={results}"]) == 2
+    assert ("config key 'use_cuda' = True but no CUDA device is available (torch.cuda.is_available() is False)"
+            in capsys.readouterr().err)
+    assert not results.exists()
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    from preflight import check_host
+    check_host({"use_cuda": True, "torch_threads": 1})  # a device: accepted
+
+
+def test_more_torch_threads_than_cpus_is_a_warning_naming_the_key_and_cpu_count(capsys, monkeypatch):
+    import os
+
+    import preflight
+
+    monkeypatch.setattr(preflight, "usable_cpus", lambda: 2)
+    preflight.check_host({"use_cuda": False, "torch_threads": 2})
+    assert "torch_threads" not in capsys.readouterr().err
+    preflight.check_host({"use_cuda": False, "torch_threads": 64})
+    assert (f"config key 'torch_threads' = 64 exceeds the 2 CPUs this process may use (os.cpu_count() = "
+            f"{os.cpu_count()}): PyTorch will oversubscribe them and run slower") in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("where", ["results", "results/sacred", "parent"])
+@pytest.mark.parametrize("what", ["file", "dangling symlink"])
+def test_a_results_path_blocked_by_a_file_or_a_dangling_symlink_names_the_path_and_what_it_is(tmp_path, what, where):
+    from preflight import check_writable
+    from utils.config import ConfigError
+
+    blocked = tmp_path / {"results": "results", "results/sacred": "results/sacred", "parent": "parent"}[where]
+    blocked.parent.mkdir(parents=True, exist_ok=True)
+    if what == "file":
+        blocked.write_text("x")
+    else:
+        blocked.symlink_to(tmp_path / "gone")
+    results = tmp_path / "parent" / "results" if where == "parent" else tmp_path / "results"
+    config = {"local_results_path": str(results), "save_model": False, "evaluate": False, "use_tensorboard": False}
+    with pytest.raises(ConfigError) as err:
+        check_writable(config)
+    message = str(err.value)
+    assert message.startswith("config key 'local_results_path': results folder ")
+    expected = f"{blocked} is a file, not a folder" if what == "file" else \
+        f"{blocked} is a dangling symlink (to {tmp_path / 'gone'})"
+    assert message.endswith(expected) and "File exists" not in message

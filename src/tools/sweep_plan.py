@@ -61,6 +61,10 @@ class SweepError(ValueError):
     """A grid that cannot be expanded (bad seeds, bad override, bad grid file)."""
 
 
+# The most seeds one --seeds range may name: as many as sweep.MAX_RUNS runs.
+MAX_SEEDS = 10_000
+
+
 def parse_seeds(seeds: str | int | Iterable[int]) -> list[int]:
     """``"0-9"``, ``"0,3,7-8"``, ``5`` or ``[0, 1]`` -> a sorted list of distinct seeds."""
     if isinstance(seeds, int) and not isinstance(seeds, bool):
@@ -76,6 +80,9 @@ def parse_seeds(seeds: str | int | Iterable[int]) -> list[int]:
             raise SweepError(f"seeds '{seeds}': '{part}' is not N or N-M") from None
         if last < first:
             raise SweepError(f"seeds '{seeds}': range '{part}' is empty")
+        if last - first + 1 > MAX_SEEDS:  # before building it: a huge range would take minutes
+            raise SweepError(f"seeds '{seeds}': range '{part}' names {last - first + 1} seeds, more than the "
+                             f"{MAX_SEEDS} a sweep may run (MAX_SEEDS)")
         result.update(range(first, last + 1))
     if not result:
         raise SweepError(f"seeds '{seeds}' names no seed")

@@ -205,11 +205,17 @@ RANGES: dict[str, Range] = {
 }
 # Keys that become a single folder name under results/.
 NAME_KEYS = ("name",)
+# String keys with a fixed set of values (each read by one builder: optimizer by
+# learners.utils.build_optimiser); registry names are checked by preflight.check_components.
+CHOICES: dict[str, tuple[str, ...]] = {"optimizer": ("adam", "adamw", "rmsprop")}
+# Keys that name a folder: empty would write into the current directory.
+PATH_KEYS = ("local_results_path",)
 
 
 def check_ranges(config: dict[str, Any], ranges: dict[str, Range] = RANGES) -> None:
     """Raise ConfigError naming the first key whose value is outside its range (or that names
-    a folder with a path separator), and a ``batch_size`` the buffer can never provide."""
+    a folder with a path separator), a ``batch_size`` the buffer can never provide, a value
+    outside CHOICES and an empty PATH_KEYS folder."""
     for key, allowed in ranges.items():
         parent, _, leaf = key.rpartition(".")
         node = config.get(parent, {}) if parent else config
@@ -226,6 +232,13 @@ def check_ranges(config: dict[str, Any], ranges: dict[str, Range] = RANGES) -> N
     for key in NAME_KEYS:
         if key in config:
             check_name(f"config key '{key}'", config[key])
+    for key, valid in CHOICES.items():
+        if key in config and config[key] not in valid:
+            raise ConfigError(f"config key '{key}': unknown value {config[key]!r} (valid: {', '.join(valid)})")
+    for key in PATH_KEYS:
+        if key in config and not str(config[key]).strip():
+            raise ConfigError(f"config key '{key}' is empty: it would write into the current directory; "
+                              f"name a folder (default: results)")
 
 
 def check_evaluate_source(config: dict[str, Any]) -> None:

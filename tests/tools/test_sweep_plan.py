@@ -226,3 +226,35 @@ def test_an_archived_run_without_its_env_is_no_specs_and_the_sweep_says_which(tm
                  "--archive", str(archive), "with", f"local_results_path={tmp_path / 'results'}"]) == 2
     assert (f"sweep error: run archive {archive}: runs[0] (vdn_seed1): \"config\" must be a run's config: "
             "the config lacks env, env_args") in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("flag,message", [
+    ("--cpus-per-run=0", "--cpus-per-run=0: must be a finite number > 0"),
+    ("--cpus-per-run=-1", "--cpus-per-run=-1: must be a finite number > 0"),
+    ("--cpus-per-run=nan", "--cpus-per-run=nan: must be a finite number > 0"),
+    ("--gpus-per-run=-0.5", "--gpus-per-run=-0.5: must be a finite number >= 0"),
+    ("--max-retries=-5", "--max-retries=-5: must be >= 0 (0: never retry)")])
+def test_sweep_flags_no_run_can_use_are_refused_with_exit_2(capsys, flag, message):
+    from sweep import main as sweep_main
+
+    assert sweep_main(["--config=qmix", "--env-config=mpe_spread", flag, "--dry-run"]) == 2
+    assert f"sweep error: {message}" in capsys.readouterr().err
+
+
+def test_a_grid_larger_than_max_runs_is_refused_naming_the_count_before_planning(capsys):
+    import time
+
+    import sweep
+    from tools.sweep_plan import MAX_SEEDS
+
+    started = time.monotonic()
+    assert sweep.main(["--config=qmix", "--env-config=mpe_spread", "--seeds=0-1000000", "--dry-run"]) == 2
+    assert (f"sweep error: seeds '0-1000000': range '0-1000000' names 1000001 seeds, more than the {MAX_SEEDS} "
+            f"a sweep may run (MAX_SEEDS)") in capsys.readouterr().err
+    assert sweep.main(["--config=qmix,vdn", "--env-config=mpe_spread", "--seeds=0-5000", "--grid=lr=0.1,0.01",
+                       "--dry-run"]) == 2
+    assert (f"sweep error: the grid has 20004 runs (2 algs x 1 env configs x 5001 seeds x the --grid values), more "
+            f"than MAX_RUNS {sweep.MAX_RUNS}: split it into smaller sweeps") in capsys.readouterr().err
+    assert time.monotonic() - started < 10  # refused before any config is built
+    assert sweep.grid_runs(sweep.build_grid(*sweep.parse_args(["--config=qmix", "--env-config=mpe_spread",
+                                                               "--seeds=0-1"]))) == 2

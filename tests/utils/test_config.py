@@ -178,3 +178,26 @@ def test_evaluate_without_a_checkpoint_path_is_refused():
                                           r"evaluate\); without one it would evaluate untrained networks"):
         build_config("qmix", "mpe_spread", ["evaluate=True"])
     assert build_config("qmix", "mpe_spread", ["evaluate=True", "checkpoint_path=results/models/x"])["evaluate"]
+
+
+def test_an_unknown_optimizer_is_refused_naming_the_key_and_every_valid_one_builds():
+    from types import SimpleNamespace
+
+    import torch
+
+    from learners.utils import build_optimiser
+    from utils.config import CHOICES
+
+    with pytest.raises(ConfigError, match=r"config key 'optimizer': unknown value 'sgd' \(valid: adam, adamw, rmsprop\)"):
+        build_config("qmix", "mpe_spread", ["optimizer=sgd"])
+    args = SimpleNamespace(lr=1e-3, optim_eps=1e-5, weight_decay=0.0, optim_alpha=0.99)
+    for name in CHOICES["optimizer"]:  # the list agrees with build_optimiser's
+        assert build_config("qmix", "mpe_spread", [f"optimizer={name}"])["optimizer"] == name
+        build_optimiser([torch.nn.Parameter(torch.zeros(1))], SimpleNamespace(**vars(args), optimizer=name))
+
+
+@pytest.mark.parametrize("value", ["", "' '"])
+def test_an_empty_local_results_path_is_refused_naming_the_key(value):
+    with pytest.raises(ConfigError, match=r"config key 'local_results_path' is empty: it would write into the "
+                                          r"current directory"):
+        build_config("qmix", "mpe_spread", [f"local_results_path={value}"])
