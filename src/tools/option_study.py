@@ -1,10 +1,10 @@
 """Apply the option study's winner rule (docs/diomix.md, "The option study") to its archives.
 
-    python src/tools/option_study.py docs/results/option_study_<map>.json [...] \
+    python src/tools/option_study.py docs/results/option_study_2s3z.json docs/results/option_study_tag.json \
         [--seeds 0-2] [--band 0.01,0.5] [--tie 0.02] [--last 3]
 
-The archives, one per map (2s3z, tag), are written by the study's sweeps
-(config/sweeps/option_study_<map>.yaml, ``--archive``).
+The archives, one per map, hold the runs of the study's sweeps (config/sweeps/option_study_2s3z.yaml,
+option_study_tag.yaml), written by ``collect.py --archive``.
 
 Per map and cell (kappa, beta_lambda, option_target): the median over the chosen seeds of each
 run's final return, win rate, switch rate, mean option duration and action JSD between options
