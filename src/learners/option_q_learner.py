@@ -168,9 +168,10 @@ class OptionQLearner(QLearner):
         loss_omega, omega_error = squared_td_loss(a_tot, omega_targets, mask)
 
         # eqs. 4-5: never across an episode end or into padding
-        kl_input = out.option_q
-        if args.kl_grad_scale == "option_mixer_slope" and a_tot.requires_grad:  # no factor without a backward
-            kl_input = scale_gradient(out.option_q, mixer_slope(a_tot, chosen_a, mask))
+        scaled = args.kl_grad_scale == "option_mixer_slope"
+        # Psi's slope, once per update: the KL's factor and a diagnostic (none without a backward)
+        slope = mixer_slope(a_tot, chosen_a, mask) if a_tot.requires_grad and (scaled or self.diagnosing) else None
+        kl_input = scale_gradient(out.option_q, slope) if scaled and slope is not None else out.option_q
         loss_lambda = option_kl_loss_eq5(kl_input, pairs, args.kappa)
 
         stats = {
@@ -181,8 +182,8 @@ class OptionQLearner(QLearner):
         if self.diagnosing:
             stats.update(option_diagnostics(out.option_q.detach(), executing, batch["options"][:, :-1], greedy_next,
                                             mask, pairs, args.kappa))
-            if a_tot.requires_grad:
-                stats["diag_option_mixer_slope"] = mixer_slope(a_tot, chosen_a, mask)
+            if slope is not None:
+                stats["diag_option_mixer_slope"] = slope
         return {"loss_omega": (args.beta_omega, loss_omega), "loss_lambda": (args.beta_lambda, loss_lambda)}, stats
 
     def modules(self) -> dict[str, torch.nn.Module]:
