@@ -4,17 +4,19 @@ A machine that does not keep its results folder between sessions (a CI runner, a
 cloud node, a workstation whose home is re-laid) loses every finished run of a grid that spans
 sessions. The archive keeps what the figures and tables are made of, per completed run: its
 config (so a sweep can tell that a spec is done exactly as it tells it from a sacred record),
-its ``test_*`` metrics (and the learner's ``diag_*`` diagnostics, where it logged them) and its start time. ``collect.py --archive FILE`` merges the runs it
+its ``test_*`` metrics (and the learner's ``diag_*`` diagnostics, where it logged them), its start time
+and the timestamps of its test phases (``DATED_METRIC``). ``collect.py --archive FILE`` merges the runs it
 collects into FILE and counts FILE's runs as collected; ``sweep.py --archive FILE`` skips the
 specs FILE holds. JSON only: an archive is data, never code (nothing here unpickles).
 
 Layout: ``{"format": FORMAT, "version": VERSION, "runs": [{"run": id, "start_time": ..., "config":
-{...}, "metrics": {name: {"steps": [...], "values": [...]}}}, ...]}``, runs sorted by id; a run's id
+{...}, "metrics": {name: {"steps": [...], "values": [...][, "timestamps": [...]]}}}, ...]}``, runs sorted by id; a run's id
 is its token (``<alg>_<env>_seed<S>_<12 hex>`` for a sweep's run), unique across machines.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+from datetime import datetime
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +27,9 @@ FORMAT = "diomix run archive"
 VERSION = 1
 # what a figure or table reads: the test phases, and the learner diagnostics (``log_diagnostics``)
 ARCHIVED_METRIC_PREFIXES = ("test_", "diag_")
+# the one series whose sacred timestamps are kept: they date every test phase, so a wall-clock
+# figure (the quick start's time to a 90 % win rate) can be read against the run's start_time
+DATED_METRIC = "test_return_mean"
 
 
 class ArchiveError(ValueError):
@@ -66,16 +71,47 @@ def _parse_run(path: Path, index: int, entry: Any) -> ArchivedRun:
     if not isinstance(metrics, dict):
         raise ArchiveError(f"{where} ({run}): \"metrics\" must be an object")
     for name, series in metrics.items():
-        defect = series_defect(series)
+        defect = series_defect(series) or timestamps_defect(series)
         if defect:
             raise ArchiveError(f"{where} ({run}): metric {name!r} {defect}")
     return ArchivedRun(run, config, metrics, start)
 
 
+def timestamps_defect(series: dict[str, list]) -> str:
+    """Why the optional ``timestamps`` of a whole series are not one ISO time string per step, "" when
+    they are (or are absent)."""
+    stamps = series.get("timestamps")
+    if stamps is None:
+        return ""
+    if not isinstance(stamps, list) or len(stamps) != len(series["steps"]):
+        return f'needs "timestamps" as a list of one string per step ({len(series["steps"])})'
+    bad = next((i for i, stamp in enumerate(stamps) if not isinstance(stamp, str) or not _is_iso_time(stamp)), None)
+    return f'needs ISO time strings: timestamps[{bad}] is {stamps[bad]!r}' if bad is not None else ""
+
+
+def _is_iso_time(text: str) -> bool:
+    try:
+        datetime.fromisoformat(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _archived_series(name: str, series: dict[str, list]) -> dict[str, list]:
+    """One metric as the archive keeps it: steps and values, and the timestamps of DATED_METRIC
+    where the record has a readable one for every step (a resumed run's joined curve has none)."""
+    kept = {"steps": list(series.get("steps", [])), "values": list(series.get("values", []))}
+    stamps = series.get("timestamps")
+    if name == DATED_METRIC and stamps and not timestamps_defect({**kept, "timestamps": stamps}):
+        kept["timestamps"] = list(stamps)
+    return kept
+
+
 def write_archive(path: Path, runs: list[ArchivedRun]) -> Path:
-    """Write ``runs`` (only their ``test_*`` and ``diag_*`` metrics) to ``path`` atomically; returns ``path``."""
+    """Write ``runs`` (only their ``test_*`` and ``diag_*`` metrics, ``_archived_series``) to ``path``
+    atomically; returns ``path``."""
     entries = [{"run": r.run, "start_time": r.start_time, "config": r.config,
-                "metrics": {name: {"steps": list(s.get("steps", [])), "values": list(s.get("values", []))}
+                "metrics": {name: _archived_series(name, s)
                             for name, s in sorted(r.metrics.items()) if name.startswith(ARCHIVED_METRIC_PREFIXES)}}
                for r in sorted(runs, key=lambda r: r.run)]
     return write_entries(path, FORMAT, VERSION, "runs", entries)

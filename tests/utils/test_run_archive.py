@@ -104,3 +104,23 @@ def test_every_committed_run_archive_reads():
     assert len(archives) >= 2
     for path in archives:
         assert read_archive(path), path
+
+
+def test_the_test_phases_keep_their_timestamps_and_bad_ones_are_refused(tmp_path):
+    run = a_run()
+    stamps = ["2026-12-18T11:01:00.5", "2026-12-18T11:02:00"]
+    run.metrics["test_return_mean"]["timestamps"] = stamps
+    run.metrics["test_won_mean"] = {"steps": [100, 200], "values": [0.1, 0.2], "timestamps": stamps}
+    path = write_archive(tmp_path / "grid.json", [run])
+    kept = read_archive(path)[0].metrics
+    assert kept["test_return_mean"]["timestamps"] == stamps  # DATED_METRIC dates every phase
+    assert "timestamps" not in kept["test_won_mean"]  # one dated series is enough
+    data = json.loads(path.read_text())
+    data["runs"][0]["metrics"]["test_return_mean"]["timestamps"] = ["2026-12-18T11:01:00", "yesterday"]
+    path.write_text(json.dumps(data))
+    with pytest.raises(ArchiveError, match=r"timestamps\[1\] is 'yesterday'"):
+        read_archive(path)
+    data["runs"][0]["metrics"]["test_return_mean"]["timestamps"] = stamps[:1]
+    path.write_text(json.dumps(data))
+    with pytest.raises(ArchiveError, match="one string per step"):
+        read_archive(path)
