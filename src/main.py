@@ -14,13 +14,14 @@ from pathlib import Path
 from typing import Any
 
 from preflight import check_checkpoints, check_components, check_host, check_writable
-from runs.names import env_label
+from runs.checkpoints import takes_run_lock
+from runs.names import env_label, models_dir
 from utils.checkpoint import CheckpointError, find_checkpoint
 from utils.cli import parse_argv
 from utils.config import ConfigError, build_config
 from utils.preemption import EXIT_PREEMPTED, Aborted, Preempted, StopRequest
 from utils import sweep_env
-from utils.run_lock import run_lock
+from utils.run_lock import RunLockedError, holder_error, run_lock
 from utils.seeding import seed_everything
 
 # Exit statuses (docs/lifecycle.md): 0 completed, 1 the run failed (sacred FAILED), 2 bad input
@@ -32,7 +33,9 @@ EXIT_BAD_INPUT = 2
 
 
 def main(argv: list[str]) -> int:
-    """Check the command line, its config and checkpoints, then run it; returns the exit status."""
+    """Check the command line, its config and checkpoints, take the run's lock, then run it;
+    returns the exit status. Every refusal comes before sacred's observer or TensorBoard writes."""
+    config: dict[str, Any] = {}
     try:
         alg, env, overrides = parse_argv(argv)
         config = build_config(alg, env, overrides)
@@ -40,17 +43,42 @@ def main(argv: list[str]) -> int:
         check_components(config)
         config = check_checkpoints(config)
         check_writable(config)
+        folder = folder_to_lock(config)
     except (ConfigError, CheckpointError) as err:
-        print(f"config error: {err}", file=sys.stderr)
+        # a checkpoint that vanished or changed under these checks was pruned or rewritten by the
+        # run's live writer: name it, not the file it took away
+        in_use = holder_of(config["resume"]) if isinstance(err, CheckpointError) and config.get("resume") else None
+        print(f"config error: {in_use or err}", file=sys.stderr)
         return EXIT_BAD_INPUT
     with ExitStack() as stack:
-        if config["resume"] and not config["evaluate"]:
-            try:  # before sacred starts: a refused second writer leaves no record
-                stack.enter_context(run_lock(find_checkpoint(config["resume"]).parent))
-            except CheckpointError as err:
+        if folder is not None:
+            try:  # before sacred starts: a refused second writer leaves no record, no event file
+                stack.enter_context(run_lock(folder))
+            except RunLockedError as err:
                 print(f"config error: {err}", file=sys.stderr)
                 return EXIT_BAD_INPUT
         return run_experiment(config)
+
+
+def folder_to_lock(config: dict[str, Any]) -> Path | None:
+    """The models/<token> folder whose lock the run takes before sacred starts, where it takes one
+    (runs/checkpoints.takes_run_lock) and its token is known now: a resume's (the checkpoint's
+    folder) or a sweep's (fixed). A fresh run's token is named after the sacred run id it is about
+    to get, which no other process can hold, so run.py locks that one once sacred started."""
+    if not takes_run_lock(config):
+        return None
+    try:
+        token = find_checkpoint(config["resume"]).parent.name if config["resume"] else sweep_env.token_from_env()
+    except ValueError as err:  # a malformed fixed token
+        raise ConfigError(str(err)) from None
+    return models_dir(config["local_results_path"], token) if token else None
+
+
+def holder_of(resume: str) -> RunLockedError | None:
+    """The error naming the live writer of the run ``resume`` names (its models/<token> folder or
+    a checkpoint in it; that checkpoint may be gone), None when no other process writes it."""
+    path = Path(resume).absolute()
+    return holder_error(path) or holder_error(path.parent)
 
 
 def atomic_file_observer(directory: Path):
@@ -96,21 +124,23 @@ def run_experiment(config: dict[str, Any]) -> int:
         seed_everything(config["seed"])
         return run(_run, config)
 
-    try:
-        with StopRequest(graceful=False):  # run.train() makes the loop's own signals graceful
+    # run.train() makes the loop's own signals graceful; this request spans the reports below too,
+    # so that a signal after a stop's checkpoint cannot turn its exit 75 into a KeyboardInterrupt
+    with StopRequest(graceful=False):
+        try:
             experiment.run()
-    except Preempted as err:
-        print(f"interrupted: {err}", file=sys.stderr)
-        return EXIT_PREEMPTED
-    except Aborted as err:
-        print(f"interrupted: {err}", file=sys.stderr)
-        return 128 + err.signum
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
-    except Exception as err:
-        print(f"run failed: {type(err).__name__}: {err}", file=sys.stderr)
-        return EXIT_FAILED
+        except Preempted as err:
+            print(f"interrupted: {err}", file=sys.stderr)
+            return EXIT_PREEMPTED
+        except Aborted as err:
+            print(f"interrupted: {err}", file=sys.stderr)
+            return 128 + err.signum
+        except KeyboardInterrupt:
+            print("interrupted", file=sys.stderr)
+            return 130
+        except Exception as err:
+            print(f"run failed: {type(err).__name__}: {err}", file=sys.stderr)
+            return EXIT_FAILED
     return 0
 
 

@@ -164,7 +164,11 @@ def check_checkpoints(config: dict[str, Any]) -> dict[str, Any]:
     the config to run (for ``resume``, the checkpoint's own config with the allowed changes).
 
     A resumed run's ``checkpoint_path`` (it was warm-started from there) is provenance only:
-    the resumed networks come from ``resume``, so that source need not exist any more."""
+    the resumed networks come from ``resume``, so that source need not exist any more. Its
+    ``local_results_path`` is the folder that holds the checkpoint
+    (runs/checkpoints.resumed_results_path), whatever the checkpoint or the command line says."""
+    from runs.checkpoints import resumed_results_path
+
     if not config["resume"]:
         if config["checkpoint_path"]:
             check_fits_model(config, find_checkpoint(config["checkpoint_path"], config["load_step"]))
@@ -173,7 +177,10 @@ def check_checkpoints(config: dict[str, Any]) -> dict[str, Any]:
     saved = read_checkpoint_config(path)
     if not (path / "state.pt").is_file():
         raise CheckpointError(f"{path} is not a full-state checkpoint (state.pt is needed to resume)")
-    config = merge_resume_config(config, saved, int(path.name))
+    results = resumed_results_path(config["resume"], path, config["local_results_path"])
+    config = merge_resume_config({**config, "local_results_path": saved.get("local_results_path")}, saved,
+                                 int(path.name))
+    config["local_results_path"] = results
     load_state_dicts(path / "state.pt", {}, mmap=True)  # the run loads it once, later
     check_fits_model(config, path)
     return config

@@ -4,6 +4,7 @@ The run itself (its parts, names and checkpoints) is built and restored by the r
 from __future__ import annotations
 
 import time
+from contextlib import nullcontext
 from pathlib import Path
 from typing import Any
 
@@ -12,7 +13,7 @@ import torch
 from learners.utils import NonFiniteLossError
 from runs.builder import Run, build_run, sync_acting
 from runs.checkpoints import (check_finite_parameters, last_checkpoint_note, load_networks, load_run_checkpoint,
-                              save_run_checkpoint, update_problem)
+                              save_run_checkpoint, supersede_newer_checkpoints, takes_run_lock, update_problem)
 from runs.names import env_label, run_token
 from utils.checkpoint import find_checkpoint
 from utils.background import BackgroundCall
@@ -25,7 +26,10 @@ from utils.timing import format_seconds, time_left
 
 def run(sacred_run, config: dict[str, Any]) -> dict[str, float]:
     """Train (or, with ``evaluate``, only test) as configured; returns the last test stats
-    (and, after training, ``env_steps_per_s``, ``collect_seconds``, ``train_seconds``)."""
+    (and, after training, ``env_steps_per_s``, ``collect_seconds``, ``train_seconds``).
+
+    A run that takes its lock (runs/checkpoints.takes_run_lock) holds it from before it loads a
+    checkpoint to its end; main.py took it already where the token was known before sacred started."""
     console = get_console_logger()
     torch.set_num_threads(config["torch_threads"])
     resume_path = find_checkpoint(config["resume"]) if config["resume"] else None
@@ -40,22 +44,20 @@ def run(sacred_run, config: dict[str, Any]) -> dict[str, float]:
     job = build_run(config, logger, token)
     runner = job.runner
     console.info(f"run {token}: {env_label(config)} with {config['name']}; env info {runner.get_env_info()}")
-
-    if resume_path is not None:
-        load_run_checkpoint(job, resume_path)
-        sacred_run.info["resumed_from"] = str(resume_path)
-        console.info(f"resumed {resume_path} at t_env {runner.t_env}")
-    elif config["checkpoint_path"]:
-        load_networks(job, config["checkpoint_path"], config["load_step"])
-    if config["use_tensorboard"]:
-        logger.setup_tb(Path(config["local_results_path"]) / "tb_logs" / token, purge_step=runner.t_env or None)
     try:
-        if config["evaluate"]:
-            return evaluate(runner, logger, token)
-        if not config["save_model"]:
-            return train(job)
-        with run_lock(job.models_dir):
-            return train(job)
+        with run_lock(job.models_dir) if takes_run_lock(config) else nullcontext():
+            if resume_path is not None:
+                load_run_checkpoint(job, resume_path)
+                if not config["evaluate"]:  # training goes on from this step: one lineage
+                    supersede_newer_checkpoints(job, int(resume_path.name))
+                sacred_run.info["resumed_from"] = str(resume_path)
+                console.info(f"resumed {resume_path} at t_env {runner.t_env}")
+            elif config["checkpoint_path"]:
+                load_networks(job, config["checkpoint_path"], config["load_step"])
+            if config["use_tensorboard"]:
+                logger.setup_tb(Path(config["local_results_path"]) / "tb_logs" / token,
+                                purge_step=runner.t_env or None)
+            return evaluate(runner, logger, token) if config["evaluate"] else train(job)
     finally:
         runner.close_env()
         logger.close()
@@ -77,7 +79,8 @@ def train(job: Run) -> dict[str, float]:
     After the loop the final checkpoint is written *before* the final test phase, so that it
     holds the same state as the end of that iteration in a run with a higher ``t_max`` (the
     test phase advances the test envs' seed generator). On SIGTERM / SIGINT / SIGHUP the current
-    iteration ends, a checkpoint is written and Preempted raised (utils/preemption.py)."""
+    iteration ends, a checkpoint is written and Preempted raised; a second signal aborts while the
+    iteration runs, not once its checkpoint has begun (utils/preemption.py)."""
     with StopRequest() as stop:
         return train_loop(job, stop)
 
@@ -111,10 +114,13 @@ def train_loop(job: Run, stop: StopRequest) -> dict[str, float]:
                 f"t_env {runner.t_env} / {args.t_max} | {sps:.0f} env steps/s | "
                 f"elapsed {format_seconds(elapsed)} | left {time_left(runner.t_env - t_start, args.t_max - t_start, elapsed)}"
             )
+        if stop.signum is not None:
+            stop.commit()  # this iteration's checkpoint is the stop's: a second signal no longer aborts
         if args.save_model and runner.t_env - loop.last_save >= args.save_model_interval:
             loop.last_save = runner.t_env
             save_run_checkpoint(job)
         if stop.signum is not None:
+            stop.commit()  # also when the first signal came during the periodic save above
             raise Preempted(stop.signum, runner.t_env, str(save_final_checkpoint(job) or ""))
     save_final_checkpoint(job)
     sync_acting(job)

@@ -17,6 +17,7 @@ from components.scheme import build_scheme
 from controllers import REGISTRY as mac_registry
 from learners import REGISTRY as learner_registry
 from runners import REGISTRY as runner_registry
+from runs.names import models_dir
 from utils.logging import Logger
 
 # The env's sizes, added to the config's args; a checkpoint's config.json leaves them out.
@@ -53,7 +54,7 @@ class Run:
 
     @property
     def models_dir(self) -> Path:
-        return Path(self.args.local_results_path) / "models" / self.token
+        return models_dir(self.args.local_results_path, self.token)
 
 
 def build_run(config: dict[str, Any], logger: Logger, token: str) -> Run:

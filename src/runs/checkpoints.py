@@ -4,19 +4,26 @@ counters, RNG states) saved and restored, or the networks alone loaded; never no
 Each checkpoint records whether it is *good*, one a run can resume from and train on: every
 network tensor within PARAMETER_BOUND, and its last gradient update neither non-finite
 (skipped with ``skip_nonfinite_updates``) nor diverging (max |Q_tot| > ``q_divergence_bound``).
-A failed run names its newest good checkpoint, and rotation (``keep_checkpoints``) keeps it."""
+A failed run names its newest good checkpoint, and rotation (``keep_checkpoints``) keeps it.
+
+A resumed run writes where its checkpoint is (``resumed_results_path``), under the lock of that
+folder (``takes_run_lock``), and continues one lineage: the newer checkpoints of an older step it
+resumes are moved aside (``supersede_newer_checkpoints``)."""
 from __future__ import annotations
 
 import json
 import math
+import os
 from dataclasses import asdict
 from pathlib import Path
+from typing import Any
 
 import torch
 
 from runs.builder import ENV_SIZES, LoopState, Run
 from utils.checkpoint import (CheckpointError, checkpoint_steps, find_checkpoint, incomplete_reason, load_state_dicts,
                               save_state_dicts, verify_file, write_checkpoint_dir)
+from utils.logging import get_console_logger
 from utils.rng import global_rng_state, set_global_rng_state
 
 # The largest |value| of a network tensor in a good checkpoint. Networks start at O(1)
@@ -27,6 +34,8 @@ from utils.rng import global_rng_state, set_global_rng_state
 PARAMETER_BOUND = 1e6
 # The verdict file of a checkpoint: {"good": bool, "problem": why not ("" when good)}.
 HEALTH = "health.json"
+# The folder of models/<token>/ that the newer checkpoints of a rewound run are moved into.
+SUPERSEDED = "superseded"
 
 
 class NonFiniteParametersError(FloatingPointError):
@@ -160,3 +169,55 @@ def load_networks(job: Run, checkpoint_path: str, load_step: int) -> Path:
     job.loop.last_save = job.runner.t_env
     job.logger.console.info(f"loaded checkpoint {path}")
     return path
+
+
+def takes_run_lock(config: dict[str, Any]) -> bool:
+    """Whether the run holds the lock of its models/<token> folder: a training run that writes
+    checkpoints (``save_model``) or continues a run's (``resume``)."""
+    return not config["evaluate"] and bool(config["save_model"] or config["resume"])
+
+
+def resumed_results_path(resume: str, checkpoint: Path, local_results_path: str) -> str:
+    """The results folder of a run resumed from ``checkpoint`` (``find_checkpoint(resume)``): the
+    one that holds it, ``<results>/models/<token>/<t_env>/``, so that its checkpoints, sacred
+    record and TensorBoard files go beside the ones it continues, and a copied or moved results
+    folder resumes in place, never touching the original. That is ``local_results_path`` (as given)
+    when its models/<token> is the checkpoint's folder, also through a symlinked ``models/``; else
+    the folder the path ``resume`` is in, with a warning naming both. Raises CheckpointError when
+    neither ``resume`` nor the checkpoint lies in a ``<results>/models/<token>/`` folder."""
+    folder = checkpoint.parent
+    given = Path(local_results_path) / "models" / folder.name
+    if given.is_dir() and os.path.samefile(given, folder):
+        return local_results_path
+    named = Path(os.path.abspath(resume))  # as written: a symlinked models/ keeps its results folder
+    named_folder = named.parent if named.is_dir() and os.path.samefile(named, checkpoint) else named
+    for candidate in (named_folder, folder):
+        if candidate.parent.name == "models":
+            results = candidate.parent.parent
+            get_console_logger().warning(
+                f"resume: {checkpoint} is in the results folder {results}, not under local_results_path "
+                f"'{local_results_path}' ({given} is {'another folder' if given.exists() else 'missing'}): the run "
+                f"resumes in place, writing its checkpoints, sacred record and TensorBoard files into {results}")
+            return str(results)
+    raise CheckpointError(f"resume: {checkpoint} is not in a <results>/models/<token>/<t_env>/ folder; a resumed run "
+                          f"writes into the results folder that holds its checkpoint: move it to "
+                          f"<results>/models/{folder.name}/{checkpoint.name}/ and resume it from there")
+
+
+def supersede_newer_checkpoints(job: Run, step: int) -> None:
+    """Move the checkpoints of ``job`` newer than ``step``, the one it resumes, into
+    ``models/<token>/superseded/<n>_after_<step>/`` (a warning names them): the run continues from
+    ``step``, so they are no longer its latest (a later resume of the token would continue them,
+    not this run) and rotation neither counts them nor deletes the one resumed from for them."""
+    newer = [s for s in checkpoint_steps(job.models_dir) if s > step]
+    if not newer:
+        return
+    superseded = job.models_dir / SUPERSEDED
+    numbers = [p.name.split("_")[0] for p in superseded.iterdir()] if superseded.is_dir() else []
+    earlier = [int(n) for n in numbers if n.isdigit()]
+    target = superseded / f"{max(earlier, default=0) + 1}_after_{step}"
+    target.mkdir(parents=True)
+    for newer_step in newer:
+        os.replace(job.models_dir / str(newer_step), target / str(newer_step))
+    job.logger.console.warning(f"resumed from step {step} of {job.models_dir}: its newer checkpoints "
+                               f"{', '.join(map(str, newer))} are superseded: moved to {target}")

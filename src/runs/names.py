@@ -1,8 +1,9 @@
-"""The names of a run's folders: the env label of results/sacred/ and the run token."""
+"""The names of a run's folders: the env label of results/sacred/, the run token and its models folder."""
 from __future__ import annotations
 
 import os
 from datetime import datetime
+from pathlib import Path
 from typing import Any
 
 from utils.sweep_env import token_from_env
@@ -25,3 +26,8 @@ def run_token(config: dict[str, Any], sacred_run) -> str:
     run_id = getattr(sacred_run, "_id", None)
     suffix = f"r{run_id}" if run_id is not None else f"p{os.getpid()}"
     return f"{config['name']}_{env_label(config)}_seed{config['seed']}_{datetime.now():%Y-%m-%d_%H-%M-%S}_{suffix}"
+
+
+def models_dir(local_results_path: str | Path, token: str) -> Path:
+    """``<local_results_path>/models/<token>``: the run's checkpoints and its lock (utils/run_lock.py)."""
+    return Path(local_results_path) / "models" / token

@@ -83,7 +83,11 @@ def verify_file(path: Path) -> None:
         return
     if path.name not in sums:
         raise CheckpointError(f"checkpoint file {path} is not listed in {path.parent / MANIFEST}")
-    if file_sha256(path) != sums[path.name]:
+    try:
+        digest = file_sha256(path)
+    except OSError as err:  # gone or unreadable since the manifest was read (a live writer's rotation)
+        raise CheckpointError(f"cannot read checkpoint file {path}: {err.strerror or err}") from err
+    if digest != sums[path.name]:
         raise CheckpointError(f"checkpoint file {path} is corrupt: its sha256 differs from {path.parent / MANIFEST}")
 
 

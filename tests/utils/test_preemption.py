@@ -31,3 +31,16 @@ def test_outside_the_training_loop_the_first_signal_aborts():
             deliver(signal.SIGTERM)
         with pytest.raises(KeyboardInterrupt):  # Aborted is one: sacred records INTERRUPTED
             deliver(signal.SIGINT)
+
+
+def test_once_the_stop_is_committed_a_signal_no_longer_aborts_until_the_outermost_request_exits():
+    with StopRequest(graceful=False):  # main.py's, around sacred
+        with StopRequest() as stop:  # run.train's, around the loop
+            deliver(signal.SIGTERM)
+            stop.commit()  # the stop's checkpoint begins
+            deliver(signal.SIGINT)  # only logged
+        deliver(signal.SIGHUP)  # sacred records the stop: only logged
+        assert stop.signum == signal.SIGTERM
+    with StopRequest(graceful=False):  # a later run in this process starts uncommitted
+        with pytest.raises(Aborted, match="^aborted by SIGTERM$"):
+            deliver(signal.SIGTERM)

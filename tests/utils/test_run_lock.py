@@ -5,7 +5,7 @@ import signal
 import pytest
 
 from hardening_support import start_lock_holder
-from utils.run_lock import LOCK_FILE, RunLockedError, run_lock
+from utils.run_lock import LOCK_FILE, RunLockedError, holder_error, run_lock
 
 
 def test_a_second_writer_is_refused_and_a_dead_holder_does_not_block(tmp_path):
@@ -22,3 +22,17 @@ def test_a_second_writer_is_refused_and_a_dead_holder_does_not_block(tmp_path):
     with run_lock(models):  # ... and does not block
         with run_lock(models):  # re-entrant within one process (main.py, then run.py)
             assert (models / LOCK_FILE).read_text() == f"{os.getpid()}\n"
+
+
+def test_holder_error_names_the_holder_and_creates_nothing(tmp_path):
+    models = tmp_path / "models" / "tok"
+    assert holder_error(models) is None and not models.exists()  # no lock file: no run's
+    holder = start_lock_holder(models, tmp_path)
+    try:
+        assert f"is in use by another run (pid {holder.pid}" in str(holder_error(models))
+    finally:
+        os.kill(holder.pid, signal.SIGKILL)
+        holder.wait()
+    assert holder_error(models) is None
+    with run_lock(models):
+        assert holder_error(models) is None  # this process's own lock
