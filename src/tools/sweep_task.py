@@ -31,7 +31,7 @@ from typing import Any
 
 from utils.checkpoint import checkpoint_steps, incomplete_reason
 from utils.config import RESUME_OVERRIDABLE
-from utils.run_lock import LOCK_FILE, RunLockedError, run_lock
+from utils.run_lock import LOCK_FILE, RunLockedError, holder_error, run_lock
 from utils.sweep_env import NODE_ID_VAR, NODE_IP_VAR, TOKEN_VAR
 
 MAIN = Path(__file__).resolve().parents[1] / "main.py"
@@ -63,13 +63,8 @@ def claim_dir(config: dict[str, Any], key: str) -> Path:
 def lock_holder(directory: Path) -> str | None:
     """The error naming the holder when someone holds the run lock of ``directory`` (a claim, or
     a run's models folder), else None (creates nothing)."""
-    if not (directory / LOCK_FILE).exists():
-        return None
-    try:
-        with run_lock(directory):
-            return None
-    except RunLockedError as err:
-        return str(err)
+    err = holder_error(directory)
+    return str(err) if err is not None else None
 
 
 def resume_point(directory: Path, t_max: int) -> Path | None:
@@ -77,7 +72,8 @@ def resume_point(directory: Path, t_max: int) -> Path | None:
 
     One at ``t_max`` is skipped: a run killed after its final save but before its final test
     cannot be resumed (main.py refuses a finished checkpoint), so it continues from the one
-    before; rewriting the later steps is safe (checkpoints are swapped in by renames)."""
+    before, and the resumed run moves the later steps aside (runs/checkpoints.py
+    ``supersede_newer_checkpoints``) before it writes its own."""
     if not directory.is_dir():
         return None
     for step in reversed(checkpoint_steps(directory)):
