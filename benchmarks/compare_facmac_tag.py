@@ -1,23 +1,32 @@
-"""The paper's Tag side by side: JaxMARL's SimpleFacmacMPE3a against this project's mpe_facmac_tag.
+"""The paper's Tag side by side: JaxMARL's SimpleFacmacMPE3a and FACMAC's own predator-prey against
+this project's mpe_facmac_tag.
 
-JaxMARL needs jax, which the project never imports; install it in its own venv:
+JaxMARL needs jax, which the project never imports; install it in its own venv. FACMAC's env is
+plain numpy, run from a checkout of oxwhirl/facmac (``--facmac-src``; see
+``generate_mpe_vectors.facmac_env`` for how its module is imported without gym):
 
     python3 -m venv /tmp/jaxvenv && /tmp/jaxvenv/bin/pip install "jaxmarl==0.2.0" "jax[cpu]"
-    .venv/bin/python benchmarks/compare_facmac_tag.py --jax-python /tmp/jaxvenv/bin/python
+    git clone https://github.com/oxwhirl/facmac /tmp/facmac_src
+    .venv/bin/python benchmarks/compare_facmac_tag.py --jax-python /tmp/jaxvenv/bin/python \
+        --facmac-src /tmp/facmac_src
 
-This process runs our env (both variants); the JaxMARL side runs this same file under the jax
-interpreter (``--side jaxmarl``) and hands back its raw per-step arrays as an .npz, so both sides
-are summarised by the same numpy code. Each side plays ``--episodes`` 25-step episodes per
-predator policy:
+This process runs our env (both variants, default env_args: the team return is the 3 predators'
+sum); the JaxMARL side runs this same file under the jax interpreter (``--side jaxmarl``) and
+FACMAC's under this one (``--side facmac``: its ``envs`` package must not meet ours), each
+handing back its raw per-step arrays as an .npz, so all sides are summarised by the same numpy
+code (FACMAC's team return is ``np.sum(reward_n)``, the same sum). Each side plays
+``--episodes`` 25-step episodes per predator policy:
 
 * random: each predator draws one of the 5 discrete moves uniformly;
 * chaser: each predator takes the move along the larger axis of its true offset to the prey.
 
 JaxMARL's facmac env takes continuous actions ``[_, -x, +x, -y, +y]``; the one-hot of a discrete
-move gives exactly the discrete move's force, so both sides play the same action set. JaxMARL's
-own episodes last 26 steps (``done`` is raised when the pre-step counter reaches 25); here both
-sides are stepped 25 times from a reset. Per statistic the table gives mean +- standard error
-over episodes and z = difference / combined standard error.
+move gives exactly the discrete move's force, so both sides play the same action set. FACMAC's
+takes a continuous force direction in [-1, 1]^2: move k is its unit direction. JaxMARL's own
+episodes last 26 steps (``done`` is raised when the pre-step counter reaches 25; the paper's
+runs reset every 25 steps, see docs/envs.md); here all sides are stepped 25 times from a reset.
+Per statistic the table gives mean +- standard error over episodes and z = difference /
+combined standard error, for ours against each source.
 """
 from __future__ import annotations
 
@@ -38,6 +47,7 @@ STEPS = 25
 POLICIES = ("random", "chaser")
 # Predator obs columns: landmarks 4:8, other predators 8:12, prey 12:14, prey velocity 14:16.
 LANDMARKS, PREDATORS, PREY = slice(4, 8), slice(8, 12), slice(12, 14)
+N_FACMAC_PREDATORS = 3
 
 
 def chaser_moves(offsets: Any, xp: Any = np) -> Any:
@@ -146,6 +156,36 @@ def run_jaxmarl(policy: str, episodes: int, seed: int) -> dict[str, np.ndarray]:
     return {"reward": reward, "obs": obs, "pos": pos, "vel": vel}
 
 
+def run_facmac(policy: str, episodes: int, seed: int, facmac_src: str) -> dict[str, np.ndarray]:
+    """oxwhirl/facmac's ``Particle`` env (this runs in a process of its own, ``--side facmac``):
+    reward [E, T] (the predators' sum), prey_vel [E, T, 2], obs [E, T + 1, 3, 16]."""
+    from generate_mpe_vectors import MOVES, facmac_env
+
+    np.random.seed(seed)  # FACMAC's reset and prey draw from numpy's global generator
+    rng = np.random.default_rng(seed)
+    env = facmac_env(facmac_src)
+    world = env.world
+    rewards, prey_vels, observations = [], [], []
+    for _ in range(episodes):
+        env.reset()
+        obs, reward, prey_vel = [np.array(env.get_obs())], [], []
+        for _ in range(STEPS):
+            if policy == "random":
+                moves = rng.integers(0, 5, size=N_FACMAC_PREDATORS)
+            else:
+                pos = np.array([a.state.p_pos for a in world.agents])
+                moves = chaser_moves(pos[N_FACMAC_PREDATORS:] - pos[:N_FACMAC_PREDATORS])
+            # FACMAC's actions are continuous forces / accel: move k is its unit direction.
+            reward_n, _, _ = env.step([MOVES[m].copy() for m in moves])
+            reward.append(np.sum(reward_n))
+            obs.append(np.array(env.get_obs()))
+            prey_vel.append(world.agents[N_FACMAC_PREDATORS].state.p_vel.copy())
+        rewards.append(reward)
+        prey_vels.append(prey_vel)
+        observations.append(obs)
+    return {"reward": np.array(rewards), "prey_vel": np.array(prey_vels), "obs": np.array(observations)}
+
+
 def jaxmarl_prey_draws(pos: np.ndarray, seed: int) -> dict[str, np.ndarray]:
     """JaxMARL's prey policy on states pos [S, 6, 2], one fresh key each (jax venv): the
     uniforms it draws, lengths [S, 100] and turns [S, 100], and the force it returns [S, 2]."""
@@ -218,17 +258,20 @@ def replay(pos: np.ndarray, vel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return obs, reward[:, 1:]
 
 
-def table(columns: dict[str, dict[str, list[float]]], reference: str, compared: str) -> str:
-    """Markdown: one row per statistic, one column per side, z of ``compared`` vs ``reference``."""
+def table(columns: dict[str, dict[str, list[float]]], pairs: list[tuple[str, str]]) -> str:
+    """Markdown: one row per statistic, one column per side, then per (reference, compared) pair
+    the z of ``compared`` vs ``reference``."""
     names = list(next(iter(columns.values())))
-    lines = ["| statistic | " + " | ".join(columns) + f" | z ({compared} vs {reference}) |",
-             "|---" * (len(columns) + 2) + "|"]
+    lines = ["| statistic | " + " | ".join(columns) + "".join(f" | z ({c} vs {r})" for r, c in pairs) + " |",
+             "|---" * (len(columns) + len(pairs) + 1) + "|"]
     for name in names:
         cells = [f"{columns[c][name][0]:.4g} ± {columns[c][name][1]:.2g}" for c in columns]
-        (m1, s1), (m2, s2) = columns[reference][name], columns[compared][name]
-        se = float(np.hypot(s1, s2))
-        z = "same" if m1 == m2 else (f"{(m2 - m1) / se:+.1f}" if se > 0 else "differs")
-        lines.append(f"| {name} | " + " | ".join(cells) + f" | {z} |")
+        zs = []
+        for reference, compared in pairs:
+            (m1, s1), (m2, s2) = columns[reference][name], columns[compared][name]
+            se = float(np.hypot(s1, s2))
+            zs.append("same" if m1 == m2 else (f"{(m2 - m1) / se:+.1f}" if se > 0 else "differs"))
+        lines.append(f"| {name} | " + " | ".join(cells + zs) + " |")
     return "\n".join(lines)
 
 
@@ -239,9 +282,15 @@ def main() -> int:
     parser.add_argument("--jax-python", help="python of a venv with jaxmarl==0.2.0 (omit: our side only)")
     parser.add_argument("--replay-episodes", type=int, default=200,
                         help="JaxMARL episodes whose states are replayed through our observation and reward")
-    parser.add_argument("--side", choices=["jaxmarl"], help="internal: run JaxMARL's side, write --out")
-    parser.add_argument("--out", help="internal: .npz file the JaxMARL side writes")
+    parser.add_argument("--facmac-src", help="checkout of oxwhirl/facmac (omit: no FACMAC column)")
+    parser.add_argument("--side", choices=["jaxmarl", "facmac"], help="internal: run one source's side, write --out")
+    parser.add_argument("--out", help="internal: .npz file a side writes")
     args = parser.parse_args()
+    if args.side == "facmac":
+        arrays = {f"{p}/{k}": v for p in POLICIES
+                  for k, v in run_facmac(p, args.episodes, args.seed, args.facmac_src).items()}
+        np.savez(args.out, **arrays)
+        return 0
     if args.side == "jaxmarl":
         arrays = {f"{p}/{k}": v for p in POLICIES for k, v in run_jaxmarl(p, args.episodes, args.seed).items()}
         # The chaser's states, where predators are near the prey, exercise every branch of the prey.
@@ -263,6 +312,14 @@ def main() -> int:
         gap = np.abs(ours - jax_arrays["prey/force"]).max(axis=1)
         print(f"prey force on JaxMARL's chaser states and uniforms ({len(gap)} states): identical to 1e-5 in"
               f" {np.mean(gap < 1e-5):.2%}, max |diff| {gap.max():.2g}, moving in {np.mean(np.any(ours != 0, axis=1)):.1%}")
+    facmac_arrays = None
+    if args.facmac_src:
+        with tempfile.TemporaryDirectory() as tmp:
+            out = Path(tmp) / "facmac.npz"
+            subprocess.run([sys.executable, __file__, "--side", "facmac", "--out", str(out), "--episodes",
+                            str(args.episodes), "--seed", str(args.seed), "--facmac-src", args.facmac_src], check=True)
+            with np.load(out) as data:
+                facmac_arrays = {k: data[k] for k in data.files}
     report = {}
     for policy in POLICIES:
         columns = {}
@@ -274,12 +331,16 @@ def main() -> int:
             print(f"\n{policy}: our observations and rewards of JaxMARL's states ({n} episodes x {STEPS + 1} states):"
                   f" max |obs diff| {np.abs(obs - theirs['obs'][:n]).max():.2g},"
                   f" max |reward diff| {np.abs(reward - theirs['reward'][:n]).max():.2g}")
+        if facmac_arrays is not None:
+            columns["FACMAC"] = summarise(**{k: facmac_arrays[f"{policy}/{k}"] for k in ("reward", "prey_vel", "obs")})
         for variant in ("jaxmarl", "facmac"):
             columns[f"ours, {variant}"] = summarise(**run_ours(variant, policy, args.episodes, args.seed))
         report[policy] = columns
-        reference = "JaxMARL 0.2.0" if jax_arrays is not None else "ours, facmac"
+        pairs = [("JaxMARL 0.2.0" if jax_arrays is not None else "ours, facmac", "ours, jaxmarl")]
+        if facmac_arrays is not None:
+            pairs.append(("FACMAC", "ours, facmac"))
         print(f"\n### {policy} predators, {args.episodes} episodes per column\n")
-        print(table(columns, reference, "ours, jaxmarl"))
+        print(table(columns, pairs))
     print("\n" + json.dumps(report))
     return 0
 

@@ -79,6 +79,10 @@ class _MPEBatchEnv(MultiAgentEnv):
     ``_ended [B]``, ``_truncated [B]`` and ``_running`` (envs whose episode has not ended)
     track the episodes. Getters return copies, so a caller holding an array never sees it
     change under a later step.
+
+    Two things a task may narrow after ``__init__``: ``_reward_names``, the PettingZoo agents
+    whose rewards make the team reward (default: the learners), and, with ``_use_state_columns``,
+    the global state to the first columns of ``_state`` (default: all of them).
     """
 
     def __init__(
@@ -115,6 +119,13 @@ class _MPEBatchEnv(MultiAgentEnv):
         self._truncated = np.zeros(B, dtype=bool)
         self._running = 0
         self._was_reset = False
+        self._reward_names = list(self.agent_names)
+        self._state_view = self._state
+
+    def _use_state_columns(self, n_columns: int) -> None:
+        """Make the global state the first ``n_columns`` of each ``_state`` row (a view)."""
+        self.state_shape = n_columns
+        self._state_view = self._state[:, :n_columns]
 
     def _scripted_actions(self) -> np.ndarray:
         """Actions of the scripted agents ``[B, M]`` for the coming step, from ``_state``."""
@@ -172,12 +183,12 @@ class _MPEBatchEnv(MultiAgentEnv):
             rows = [row + scripted for row, scripted in zip(rows, self._scripted_actions().tolist())]
         reward = np.zeros(self.batch_size, dtype=np.float32)
         names = self._all_names
-        learners = self.agent_names
+        rewarded = self._reward_names
         all_running = self._running == self.batch_size
         for b in range(self.batch_size) if all_running else np.flatnonzero(~self._ended).tolist():
             obs, rew, term, trunc, _ = self.envs[b].step(dict(zip(names, rows[b])))
             np.concatenate([obs[name] for name in names], out=self._rows[b])
-            reward[b] = sum(rew[name] for name in learners)
+            reward[b] = sum(rew[name] for name in rewarded)
             terminal = any(term.values())
             if terminal or any(trunc.values()):
                 self._ended[b] = True
@@ -192,9 +203,10 @@ class _MPEBatchEnv(MultiAgentEnv):
         return self._obs.copy()
 
     def get_state(self) -> np.ndarray:
-        """All agents' observations concatenated ``[B, state_shape]`` (= PettingZoo ``state()``)."""
+        """All agents' observations concatenated ``[B, state_shape]`` (= PettingZoo ``state()``),
+        or the first of them where the task narrowed it (``_use_state_columns``)."""
         self._require_reset()
-        return self._state.copy()
+        return self._state_view.copy()
 
     def get_avail_actions(self) -> np.ndarray:
         """Every move is always available: ones ``[B, N, 5]`` uint8."""

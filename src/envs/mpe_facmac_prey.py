@@ -23,6 +23,12 @@ kept       candidates touching no predator           candidates touching at leas
 reference  the predator nearest the prey             predator 0 (argmin over a scalar sum)
 =========  ========================================  ==========================================
 
+Both sources round the chosen offset to float32 (``dtype=np.float32`` / ``jnp.float32``); FACMAC
+also scores in float32 (its score array is float32), so two candidates within a float32 rounding
+of each other tie and the first wins. The ``"facmac"`` reading does both; the ``"jaxmarl"`` one
+keeps float64 throughout (JaxMARL itself runs in float32 end to end, which no float64 world
+reproduces bit for bit; the forces agree to about 1e-7).
+
 "Touching" is mpe2's collision test, distance < size + size. So JaxMARL's prey nearly always
 takes a short step (< 0.15, a candidate that touches the centre predator itself) in the
 direction that leads from the last predator away from the first, and it steers into a predator
@@ -66,6 +72,8 @@ def prey_force(
     kept = touching if variant == "jaxmarl" else ~touching
     if not kept.any():
         return np.zeros(2)
+    score = dist[:, reference] if variant == "jaxmarl" else dist[:, reference].astype(np.float32)
     # argmax keeps the first of equal scores, as both sources do.
-    best = int(np.argmax(np.where(kept, dist[:, reference], -np.inf)))
-    return np.array([x[best], y[best]])
+    best = int(np.argmax(np.where(kept, score, -np.inf)))
+    force = np.array([x[best], y[best]])
+    return force if variant == "jaxmarl" else force.astype(np.float32).astype(np.float64)

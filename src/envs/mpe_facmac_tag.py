@@ -1,14 +1,18 @@
 """The paper's Tag: FACMAC's partially observed predator-prey on mpe2's ``simple_tag`` world.
 
 The world (3 predators ``adversary_0..2``, 1 prey ``agent_0``, 2 landmarks; sizes, accels, speed
-limits, rewards, physics) is mpe2's ``simple_tag`` scenario unchanged. What this scenario
-overrides is what FACMAC changes: the prey is a world-scripted agent (``envs.mpe_facmac_prey``),
-observations are masked beyond a view radius, every observation has 16 entries, and, in the
-``"jaxmarl"`` variant, landmarks start in [-1, 1]^2 as in JaxMARL (mpe2 and FACMAC: [-0.9, 0.9]^2).
-See docs/envs.md for every choice where JaxMARL and FACMAC differ.
+limits, rewards) is mpe2's ``simple_tag`` scenario unchanged. What this scenario overrides is
+what FACMAC changes: the prey is a world-scripted agent (``envs.mpe_facmac_prey``), observations
+are masked beyond a view radius, every observation has 16 entries, and, in the ``"jaxmarl"``
+variant, landmarks start in [-1, 1]^2 as in JaxMARL (mpe2 and FACMAC: [-0.9, 0.9]^2). The
+``"facmac"`` variant also integrates as FACMAC's world does (velocity first, then position with
+the new velocity; mpe2 and JaxMARL move the position with the old one) and its global state is
+FACMAC's, the 3 predators' observations. See docs/envs.md for every choice where JaxMARL and
+FACMAC differ, and for the env_args that rebuild each source's learning pipeline.
 """
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import numpy as np
@@ -26,6 +30,35 @@ from envs.multiagentenv import check_int, reject_unknown_env_args
 N_PREDATORS, N_LANDMARKS = 3, 2
 # Own velocity and position, landmarks, the 3 other agents, the prey's velocity.
 OBS_DIM = 4 + 2 * N_LANDMARKS + 2 * N_PREDATORS + 2
+# team_reward: which agents' rewards are summed. "predators": the 3 predators (30 per contact);
+# "all_agents": the 4 agents, prey included (JaxMARL's CTRolloutManager with no training_agents:
+# 20 per contact minus the prey's boundary penalty); "one_predator": adversary_0's alone (FACMAC's
+# runner takes reward[0]: 10 per contact).
+TEAM_REWARDS = ("predators", "all_agents", "one_predator")
+# learners: the agents the batch hands to the learner. "all_agents" adds the prey as a 4th agent
+# whose action is taken and ignored, as JaxMARL's Q-learning baselines run SimpleFacmacMPE.
+LEARNERS = ("predators", "all_agents")
+
+
+def integrate_velocity_first(world: ExtendedWorld, p_force: list[Any]) -> None:
+    """FACMAC's ``World.integrate_state`` (oxwhirl/facmac's ``core.py``, in its envs/particle folder).
+
+    Per movable entity: ``v <- v * (1 - damping) + F / m * dt``, clipped to its ``max_speed``,
+    and only then ``p <- p + v * dt`` with the new velocity. mpe2 (and JaxMARL) move the position
+    with the old velocity first, so there an action first moves an agent one step later.
+    """
+    for entity, force in zip(world.entities, p_force):
+        if not entity.movable:
+            continue
+        state = entity.state
+        state.p_vel = state.p_vel * (1 - world.damping)
+        if force is not None:
+            state.p_vel = state.p_vel + (force / entity.mass) * world.dt
+        if entity.max_speed is not None:
+            speed = np.sqrt(np.square(state.p_vel[0]) + np.square(state.p_vel[1]))
+            if speed > entity.max_speed:
+                state.p_vel = state.p_vel / speed * entity.max_speed
+        state.p_pos += state.p_vel * world.dt  # in place, as both FACMAC and mpe2 move it
 
 
 def _seen(sq_norms: np.ndarray, view_radius: float, variant: str) -> np.ndarray:
@@ -124,6 +157,8 @@ class _FacmacTagRaw(ObserveOncePerWorldState, VectorisedContactForces, SimpleEnv
             continuous_actions=False,
         )
         self.metadata["name"] = "facmac_tag"
+        if variant == "facmac":
+            self.world.integrate_state = functools.partial(integrate_velocity_first, self.world)
 
     def _observe_all(self) -> dict[str, np.ndarray]:
         """The four observations of the current world state in one vectorised call."""
@@ -134,14 +169,25 @@ class _FacmacTagRaw(ObserveOncePerWorldState, VectorisedContactForces, SimpleEnv
 parallel_env = parallel_env_fn(_FacmacTagRaw)
 
 
+def _check_choice(key: str, value: Any, allowed: tuple[str, ...]) -> str:
+    """``value`` if it is one of ``allowed``; else ValueError naming ``key`` and the allowed values."""
+    if not isinstance(value, str) or value not in allowed:
+        raise ValueError(f"{key} must be one of {list(allowed)}, got {value!r}")
+    return value
+
+
 class MPEFacmacTagEnv(_MPEBatchEnv):
     """The paper's Tag, batched: 3 learning predators vs FACMAC's scripted prey.
 
-    obs [B, 3, 16] (layout in ``FacmacTagScenario``); state [B, 64] = the 4 PettingZoo agents'
-    observations (predators, then the prey), as JaxMARL's ``CTRolloutManager`` builds it;
-    team reward = the predators' summed reward, 3 x 10 per predator-prey contact. Episodes end
-    by truncation after ``max_cycles`` steps; no ``won``. ``variant`` picks JaxMARL's or FACMAC's
-    reading of the prey and the masks (``envs.mpe_facmac_prey``); ``view_radius`` may be inf.
+    obs [B, N, 16] (layout in ``FacmacTagScenario``): N = 3 predators, or 4 with
+    ``learners="all_agents"`` (the prey last; its action is validated and ignored). state: the
+    4 PettingZoo agents' observations, predators then prey, [B, 64] (``"jaxmarl"``: as JaxMARL's
+    ``CTRolloutManager`` builds it), or the 3 predators' [B, 48] (``"facmac"``: FACMAC's
+    ``get_state``). team reward: ``team_reward`` (``TEAM_REWARDS``), by default the predators'
+    sum, 3 x 10 per predator-prey contact. Episodes end by truncation after ``max_cycles`` steps
+    (JaxMARL's episodes are 26: ``max_cycles=26``); no ``won``. ``variant`` picks JaxMARL's or
+    FACMAC's reading of the prey, the masks, the landmarks' start and the integration
+    (``envs.mpe_facmac_prey``, ``integrate_velocity_first``); ``view_radius`` may be inf.
     """
 
     def __init__(
@@ -150,24 +196,35 @@ class MPEFacmacTagEnv(_MPEBatchEnv):
         variant: str = "jaxmarl",
         view_radius: float = 1.5,
         max_cycles: int = 25,
+        team_reward: str = "predators",
+        learners: str = "predators",
         **unknown: Any,
     ) -> None:
-        reject_unknown_env_args(type(self).__name__, unknown, ["variant", "view_radius", "max_cycles"])
-        if variant not in VARIANTS:
-            raise ValueError(f"variant must be one of {list(VARIANTS)}, got {variant!r}")
+        reject_unknown_env_args(type(self).__name__, unknown,
+                                ["variant", "view_radius", "max_cycles", "team_reward", "learners"])
+        variant = _check_choice("variant", variant, VARIANTS)
         if isinstance(view_radius, bool) or not isinstance(view_radius, (int, float)) or not view_radius > 0:
             raise ValueError(f"view_radius must be a number > 0 (inf: full view), got {view_radius!r}")
         max_cycles = check_int("max_cycles", max_cycles, 1)
+        self.team_reward = _check_choice("team_reward", team_reward, TEAM_REWARDS)
+        self.learners = _check_choice("learners", learners, LEARNERS)
         self.variant = variant
         self.view_radius = float(view_radius)
 
         def make() -> ParallelEnv:
             return parallel_env(variant=variant, view_radius=self.view_radius, max_cycles=max_cycles)
 
-        super().__init__(batch_size, max_cycles, make, n_learners=N_PREDATORS)
+        n_learners = N_PREDATORS + 1 if learners == "all_agents" else N_PREDATORS
+        super().__init__(batch_size, max_cycles, make, n_learners=n_learners)
+        self._reward_names = {
+            "predators": self._all_names[:N_PREDATORS],
+            "all_agents": list(self._all_names),
+            "one_predator": self._all_names[:1],
+        }[team_reward]
+        if variant == "facmac":
+            self._use_state_columns(N_PREDATORS * OBS_DIM)
         self._prey_noop = np.zeros((self.batch_size, 1), dtype=np.int64)
 
     def _scripted_actions(self) -> np.ndarray:
         """PettingZoo wants an action for the prey too; its world callback overrides it."""
         return self._prey_noop
-

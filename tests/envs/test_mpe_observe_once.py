@@ -17,12 +17,13 @@ ENVS = {
 
 
 def fresh_state(env) -> np.ndarray:
-    """Every PettingZoo agent's observation, computed now from each env's world: [B, state]."""
+    """Every PettingZoo agent's observation, computed now from each env's world, cut to the env's
+    state (the facmac Tag's holds the predators' only): [B, state]."""
     rows = []
     for e in env.envs:
         raw = e.unwrapped
         rows.append(np.concatenate([raw.scenario.observation(a, raw.world) for a in raw.world.agents]))
-    return np.array(rows).astype(np.float32)
+    return np.array(rows).astype(np.float32)[:, : env.state_shape]
 
 
 @pytest.mark.parametrize("name", ENVS)
