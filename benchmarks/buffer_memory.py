@@ -59,7 +59,7 @@ def measure(env_config: str, obs_dtype: str) -> dict:
             del batch
         batch = buffer.sample(config["batch_size"])
         tick = time.perf_counter()
-        state.learner.train(batch, state.runner.t_env, 0)
+        state.learner.train(batch, state.runner.t_env)
         update_s = time.perf_counter() - tick
         state.runner.close_env()
     return {

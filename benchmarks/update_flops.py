@@ -59,14 +59,14 @@ def measure(alg: str, env: str, hidden: int, updates: int, extra: list[str]) -> 
         job = build_run(config, Logger(get_console_logger()), token="flops")
         fill_buffer(job)
         batches = [job.buffer.sample(config["batch_size"]) for _ in range(updates + 1)]
-        job.learner.train(batches[0], 1, 1)
+        job.learner.train(batches[0], 1)
         counter = FlopCounterMode(display=False)
         with counter:
-            job.learner.train(batches[1], 2, 2)
+            job.learner.train(batches[1], 2)
         seconds = []
         for i, batch in enumerate(batches[1:]):
             start = time.perf_counter()
-            job.learner.train(batch, 3 + i, 3 + i)
+            job.learner.train(batch, 3 + i)
             seconds.append(time.perf_counter() - start)
         slots = int(batches[1]["filled"].sum())
         return {"flops": counter.get_total_flops(), "seconds": statistics.median(seconds), "slots": slots,

@@ -24,6 +24,7 @@ overlap_acting: false          # true: collect rollout k+1 with a frozen copy of
 test_interval: 100000          # env transitions between test phases
 test_nepisode: 32              # greedy episodes per test phase
 log_interval: 10000            # env transitions between console summaries
+console_metrics: compact       # a console summary: compact (return, win rate, loss, epsilon, option switch rate and duration; utils/logging.py COMPACT_STATS) | all (every stat); TensorBoard and sacred get every stat either way
 runner_log_interval: 10000     # env transitions between runner stat logs
 learner_log_interval: 10000    # env transitions between learner stat logs
 log_diagnostics: false         # true: each learner log also logs diag_* stats: every loss term's gradient per parameter group and its share of the step (learners/grad_diagnostics.py), and the learner's own (DIOMIX: option value spread, entropy, greedy switches)

@@ -21,7 +21,7 @@ from utils.logging import Logger, get_console_logger
 from utils.preemption import Preempted, StopRequest
 from utils.run_lock import run_lock
 from utils.sweep_env import node_info
-from utils.timing import format_seconds, time_left
+from utils.timing import ProgressClock, format_seconds
 
 
 def run(sacred_run, config: dict[str, Any]) -> dict[str, float]:
@@ -37,7 +37,7 @@ def run(sacred_run, config: dict[str, Any]) -> dict[str, float]:
         token = resume_path.parent.name
     else:
         token = run_token(config, sacred_run)
-    logger = Logger(console)
+    logger = Logger(console, config["console_metrics"])
     logger.setup_sacred(sacred_run)
     if sacred_run is not None:  # benchmarks train without sacred
         sacred_run.info.update({"token": token, **node_info()})
@@ -86,10 +86,13 @@ def train(job: Run) -> dict[str, float]:
 
 
 def train_loop(job: Run, stop: StopRequest) -> dict[str, float]:
+    """``train``'s loop under the signal handling of ``stop``; every ``log_interval`` env steps a
+    console block (``console_metrics``) headed by the steady rate and time left (``ProgressClock``)."""
     args, runner, logger, loop = job.args, job.runner, job.logger, job.loop
     console = logger.console
     start = time.time()
     t_start = runner.t_env
+    clock = ProgressClock(t_start, args.t_max, start)
     timers = {"collect": 0.0, "train": 0.0}
     iteration = overlapped_iteration if args.overlap_acting else sequential_iteration
     console.info(f"training from t_env {runner.t_env} to {args.t_max}" + (" (acting overlapped with learning)"
@@ -104,16 +107,15 @@ def train_loop(job: Run, stop: StopRequest) -> dict[str, float]:
             run_test(runner, logger, job.token)
         if runner.t_env - loop.last_log >= args.log_interval:
             loop.last_log = runner.t_env
-            elapsed = time.time() - start
-            sps = (runner.t_env - t_start) / max(elapsed, 1e-9)
-            logger.log_timing("env_steps_per_s", sps, runner.t_env)
+            now = time.time()
+            elapsed = now - start
+            logger.log_timing("env_steps_per_s", (runner.t_env - t_start) / max(elapsed, 1e-9), runner.t_env)
             logger.log_timing("collect_seconds", timers["collect"], runner.t_env)
             logger.log_timing("train_seconds", timers["train"], runner.t_env)
             logger.log_stat("episode", runner.episode, runner.t_env)
-            logger.print_recent_stats(
-                f"t_env {runner.t_env} / {args.t_max} | {sps:.0f} env steps/s | "
-                f"elapsed {format_seconds(elapsed)} | left {time_left(runner.t_env - t_start, args.t_max - t_start, elapsed)}"
-            )
+            rate, left = clock.tick(runner.t_env, now)
+            logger.print_recent_stats(f"t_env {runner.t_env} / {args.t_max} | {rate:.0f} env steps/s | "
+                                      f"elapsed {format_seconds(elapsed)} | left {left}")
         if stop.signum is not None:
             stop.commit()  # this iteration's checkpoint is the stop's: a second signal no longer aborts
         if args.save_model and runner.t_env - loop.last_save >= args.save_model_interval:
@@ -147,7 +149,7 @@ def collect(job: Run) -> None:
     job.loop.steps_to_train += job.runner.t_env - t_before
 
 
-def train_updates(job: Run, t_env: int, episode: int) -> None:
+def train_updates(job: Run, t_env: int) -> None:
     """The updates due: ``updates_per_train`` for every ``train_every`` env steps collected and
     not yet trained on (none while the buffer cannot fill a batch), logged at ``t_env``; the
     verdict on the last one goes to ``loop.update_problem`` (a checkpoint's health)."""
@@ -159,7 +161,7 @@ def train_updates(job: Run, t_env: int, episode: int) -> None:
         for _ in range(args.updates_per_train):
             sample = buffer.sample(args.batch_size).to(job.device)
             try:
-                stats = job.learner.train(sample, t_env, episode)
+                stats = job.learner.train(sample, t_env)
             except NonFiniteLossError as err:
                 raise NonFiniteLossError(err.term, err.t_env, last_checkpoint_note(job)) from None
             loop.update_problem = update_problem(stats, t_env, args.q_divergence_bound)
@@ -170,7 +172,7 @@ def sequential_iteration(job: Run, timers: dict[str, float]) -> None:
     tick = time.time()
     collect(job)
     tock = time.time()
-    train_updates(job, job.runner.t_env, job.runner.episode)
+    train_updates(job, job.runner.t_env)
     timers["collect"] += tock - tick
     timers["train"] += time.time() - tock
 
@@ -184,7 +186,7 @@ def overlapped_iteration(job: Run, timers: dict[str, float]) -> None:
     result. torch and the numba env kernels release the GIL."""
     args, runner = job.args, job.runner
     sync_acting(job)
-    worker = BackgroundCall(train_updates, job, runner.t_env, runner.episode)
+    worker = BackgroundCall(train_updates, job, runner.t_env)
     tick, t_before, batches = time.time(), runner.t_env, []
     while runner.t_env - t_before < args.train_every and runner.t_env < args.t_max:
         batches.append(runner.run(test_mode=False))

@@ -8,6 +8,7 @@ import pytest
 from main import main
 from tests_support import completed_run_metrics
 from tools.plot_options import main as plot_main
+from utils.logging import COMPACT_STATS
 
 TINY = ["t_max=300", "test_interval=150", "test_nepisode=4", "batch_size_run=2", "train_every=50", "batch_size=4",
         "buffer_size=20", "save_model=False", "use_tensorboard=False", "learner_log_interval=1",
@@ -67,3 +68,34 @@ def test_evaluate_writes_the_option_traces_of_a_checkpoint(tmp_path, counting_en
     assert sorted((row["agent"], int(row["t"])) for row in rows) == [(a, t) for a in "01" for t in range(5)]
     assert {row["episode"] for row in rows} == {"0"}
     assert plot_main([str(trace_dir / f"{last_step}.csv")]) == 0
+
+
+@pytest.mark.slow
+def test_the_console_prints_a_compact_block_per_log_interval_and_every_stat_with_all(tmp_path):
+    """The console of DIOMIX on SMAX: per log interval a header and one line of COMPACT_STATS (with
+    the win rate and the option switch rate and duration), no per-agent stat; ``console_metrics=all``
+    prints every stat. Either way sacred's metrics are the same numbers."""
+    tiny = [arg for arg in TINY if not arg.startswith("option_trace_episodes=")]
+    metrics, couts = {}, {}
+    for view in ("compact", "all"):
+        results = tmp_path / view
+        assert main(["--config=diomix", "--env-config=smax_3m", "with", *tiny, "log_interval=100",
+                     "runner_log_interval=100", f"console_metrics={view}", f"local_results_path={results}"]) == 0
+        metrics[view] = completed_run_metrics(results, "smax_3m", "diomix", DIOMIX_STATS)
+        (run_dir,) = (p for p in (results / "sacred" / "smax_3m" / "diomix").iterdir() if p.name.isdigit())
+        couts[view] = (run_dir / "cout.txt").read_text().splitlines()
+    assert {k: (m["steps"], m["values"]) for k, m in metrics["compact"].items()} == \
+        {k: (m["steps"], m["values"]) for k, m in metrics["all"].items()}
+
+    lines = couts["compact"]
+    headers = [i for i, line in enumerate(lines) if "] t_env " in line and " env steps/s | " in line]
+    assert len(headers) >= 3 and "| left -" in lines[headers[0]] and "| left -" not in lines[headers[-1]]
+    labels = [label for _, label in COMPACT_STATS]
+    for i in headers:  # each block: its header and one line of compact stats, in COMPACT_STATS' order
+        assert lines[i + 1].startswith("  ") and (i + 2 == len(lines) or lines[i + 2].startswith("["))
+        shown = [item.rsplit(" ", 1)[0] for item in lines[i + 1].strip().split(" | ")]
+        assert shown == [label for label in labels if label in shown]
+    assert [item.rsplit(" ", 1)[0] for item in lines[headers[-1] + 1].strip().split(" | ")] == labels
+    assert not any("agent" in lines[i + 1] or "_incl_initial" in lines[i + 1] for i in headers)
+    assert any("test_option_usage_agent0_option" in line for line in couts["all"])
+    assert any("test_option_switch_rate_incl_initial" in line for line in couts["all"])

@@ -75,7 +75,7 @@ def build_learner(info: dict, **settings):
     mac_cls = macs[args.mac]
     scheme, groups, preprocess = build_scheme(info, mac_cls.extra_scheme)
     mac = mac_cls(scheme, groups, args)
-    return learners[args.learner](mac, scheme, RecordingLogger(), args), scheme, groups, preprocess
+    return learners[args.learner](mac, RecordingLogger(), args), scheme, groups, preprocess
 
 
 def completed_run_metrics(results, label: str, alg: str, keys) -> dict:

@@ -9,7 +9,7 @@
 # start's update every 64 steps the 36 runs took about 17 hours of this machine; at 512 the whole
 # grid at 1e6 env steps took 2.6 hours, so 2e6 steps fit the 6 hours (about 5.2; docs/reproduce.md,
 # "The budget, measured"). A run finished at 1e6 continues from its last checkpoint, as the token
-# leaves t_max out. diomix_quick keeps its beta_lambda 0.001. Epsilon anneals over 200k steps,
+# leaves t_max out. diomix_quick has diomix.yaml's option settings. Epsilon anneals over 200k steps,
 # about 390 updates: PyMARL's 50k at an update per episode and JaxMARL's 10 % of 1e7 steps both
 # leave 800-1000 updates before the policy turns greedy, 50k here would leave 100, and on 2s3z
 # runs greedy on a barely trained net walk into the walls (SMAX kills a unit there) and may

@@ -1,4 +1,4 @@
-"""Learner registry: config ``learner`` -> class ``(mac, scheme, logger, args)``."""
+"""Learner registry: config ``learner`` -> class ``(mac, logger, args)``."""
 from learners.ldsa_learner import LDSALearner
 from learners.option_q_learner import OptionQLearner
 from learners.q_learner import QLearner

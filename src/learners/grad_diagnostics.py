@@ -49,8 +49,9 @@ def adam_scales(optimiser: torch.optim.Optimizer, params: list[torch.nn.Paramete
 
 
 def term_gradient_stats(weighted: dict[str, Term], groups: dict[str, list[torch.nn.Parameter]], clip: float,
-                        optimiser: torch.optim.Optimizer | None = None) -> dict[str, float]:
-    """The stats of the module docstring; keeps the terms' graphs (the update's backward follows)."""
+                        optimiser: torch.optim.Optimizer) -> dict[str, float]:
+    """The stats of the module docstring for the learner's ``optimiser`` (the Adam shares need its
+    second moments); keeps the terms' graphs (the update's backward follows)."""
     params = [p for members in groups.values() for p in members]
     grads = {}
     for name, (weight, value) in weighted.items():
@@ -62,7 +63,7 @@ def term_gradient_stats(weighted: dict[str, Term], groups: dict[str, list[torch.
     total = [sum(gs[i] for gs in grads.values()) for i in range(len(params))]
     total_norm = _dot(total, total) ** 0.5
     stats = {"diag_grad_total": total_norm, "diag_clip_scale": min(1.0, clip / total_norm) if total_norm > 0 else 1.0}
-    scales = adam_scales(optimiser, params) if optimiser is not None else None
+    scales = adam_scales(optimiser, params)
     start = 0
     for group, members in groups.items():
         part = slice(start, start + len(members))

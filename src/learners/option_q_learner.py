@@ -9,12 +9,11 @@ import torch.nn.functional as F
 
 from components.episode_buffer import EpisodeBatch
 from learners.grad_diagnostics import mixer_slope
-from learners.option_losses import individual_option_advantage, option_kl_loss_eq5
+from learners.option_losses import individual_option_advantage, mix_at_options, option_kl_loss_eq5, option_loss_eq3
 from learners.q_learner import QLearner, Term
-from learners.utils import masked_mean, one_step_targets, scale_gradient, squared_td_loss
+from learners.utils import masked_mean, one_step_targets, scale_gradient
 from modules.agents.output import AgentOutput
 from modules.mixers import REGISTRY as mixer_registry
-from modules.mixers.input import MixerInput
 
 OPTION_VALUE_LOSSES = ("advantage", "q")
 # how L_lambda's gradient reaches the agent: as eq. 7 has it, or scaled by Psi's mean slope
@@ -113,12 +112,12 @@ class OptionQLearner(QLearner):
                 raise ValueError(f"config key '{key}': unknown value '{config[key]}' (valid: {', '.join(valid)})")
         option_mixer_name(SimpleNamespace(**config))
 
-    def __init__(self, mac, scheme: dict, logger, args: SimpleNamespace):
+    def __init__(self, mac, logger, args: SimpleNamespace):
         self.check_config(vars(args))
         # Psi exists before QLearner builds the optimiser over ``modules()``.
         self.option_mixer = mixer_registry[option_mixer_name(args)](args.n_agents, args.state_shape, args)
         self.target_option_mixer = copy.deepcopy(self.option_mixer)
-        super().__init__(mac, scheme, logger, args)
+        super().__init__(mac, logger, args)
 
     def chosen_action_values(self, batch: EpisodeBatch, out: AgentOutput) -> torch.Tensor:
         """``Q(h_t, omega_t, .)``: u_t ran under omega_t = ``prev_options[t]``."""
@@ -142,41 +141,36 @@ class OptionQLearner(QLearner):
             next_values = self._option_values(target_out.option_q[:, 1:])
             greedy_next = target_out.option_q[:, 1:].argmax(dim=-1, keepdim=True)
             bootstrap = batch["options"][:, :-1] if self.args.option_target == "stored" else greedy_next
-            next_a = torch.gather(next_values, 3, bootstrap).squeeze(3)
-            next_tot = self.target_option_mixer(MixerInput(next_a, batch["state"][:, 1:],
-                                                           F.one_hot(bootstrap[..., 0], next_values.shape[-1]),
-                                                           next_values.max(dim=-1).values)).squeeze(-1)
+            _, next_tot = mix_at_options(self.target_option_mixer, next_values, bootstrap, batch["state"][:, 1:])
             targets = one_step_targets(batch["reward"][:, :-1, 0], batch["terminated"][:, :-1, 0].float(),
                                        next_tot, self.args.gamma)
         return targets, greedy_next
 
     def extra_terms(self, batch: EpisodeBatch, out: AgentOutput, target_out: AgentOutput,
                     mask: torch.Tensor) -> tuple[dict[str, Term], dict[str, float]]:
-        """L_Omega (eq. 3) and L_lambda (eqs. 4-5), weighted by beta_omega and beta_lambda."""
+        """L_Omega (eq. 3, ``option_loss_eq3``) and L_lambda (eqs. 4-5, ``option_kl_loss_eq5``), weighted by
+        beta_omega and beta_lambda."""
         args = self.args
         executing = batch["prev_options"][:, :-1]
         filled = batch["filled"][..., 0].float()
         pairs = filled[:, :-1] * filled[:, 1:]
 
         # eq. 3 on Algorithm 1's tuple: r_t was earned under omega_t, tau' continues under omega_{t+1}
-        values = self._option_values(out.option_q[:, :-1])
-        chosen_a = torch.gather(values, 3, executing).squeeze(3)
-        a_tot = self.option_mixer(MixerInput(chosen_a, batch["state"][:, :-1],
-                                             F.one_hot(executing[..., 0], values.shape[-1]),
-                                             values.max(dim=-1).values)).squeeze(-1)
         omega_targets, greedy_next = self.option_targets(batch, target_out)
-        loss_omega, omega_error = squared_td_loss(a_tot, omega_targets, mask)
+        omega = option_loss_eq3(self._option_values(out.option_q[:, :-1]), executing, batch["state"][:, :-1],
+                                omega_targets, mask, self.option_mixer)
 
         # eqs. 4-5: never across an episode end or into padding
         scaled = args.kl_grad_scale == "option_mixer_slope"
         # Psi's slope, once per update: the KL's factor and a diagnostic (none without a backward)
-        slope = mixer_slope(a_tot, chosen_a, mask) if a_tot.requires_grad and (scaled or self.diagnosing) else None
+        wanted = omega.a_tot.requires_grad and (scaled or self.diagnosing)
+        slope = mixer_slope(omega.a_tot, omega.chosen, mask) if wanted else None
         kl_input = scale_gradient(out.option_q, slope) if scaled and slope is not None else out.option_q
         loss_lambda = option_kl_loss_eq5(kl_input, pairs, args.kappa)
 
         stats = {
-            "option_td_error_abs": masked_mean(omega_error.abs(), mask).item(),
-            "option_value_taken_mean": masked_mean(a_tot, mask).item(),
+            "option_td_error_abs": masked_mean(omega.td_error.abs(), mask).item(),
+            "option_value_taken_mean": masked_mean(omega.a_tot, mask).item(),
             "option_target_mean": masked_mean(omega_targets, mask).item(),
         }
         if self.diagnosing:
@@ -184,7 +178,7 @@ class OptionQLearner(QLearner):
                                             mask, pairs, args.kappa))
             if slope is not None:
                 stats["diag_option_mixer_slope"] = slope
-        return {"loss_omega": (args.beta_omega, loss_omega), "loss_lambda": (args.beta_lambda, loss_lambda)}, stats
+        return {"loss_omega": (args.beta_omega, omega.loss), "loss_lambda": (args.beta_lambda, loss_lambda)}, stats
 
     def modules(self) -> dict[str, torch.nn.Module]:
         """The networks a checkpoint holds, by name: QLearner's plus Psi and its target."""

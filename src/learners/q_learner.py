@@ -40,7 +40,7 @@ class QLearner:
     # The controller kinds whose output this learner reads (learners/compatibility.py).
     controller_kinds: tuple[str, ...] = ("actions",)
 
-    def __init__(self, mac, scheme: dict, logger, args: SimpleNamespace):
+    def __init__(self, mac, logger, args: SimpleNamespace):
         self.args = args
         self.mac = mac
         self.logger = logger
@@ -134,8 +134,8 @@ class QLearner:
         max_qs = q.masked_fill(avail == 0, -torch.inf).max(dim=-1).values
         return MixerInput(chosen, states, choices, torch.where((avail > 0).any(dim=-1), max_qs, 0.0))
 
-    def train(self, batch: EpisodeBatch, t_env: int, episode_num: int) -> dict[str, float]:
-        """One gradient update on ``batch``; returns the stats of this update."""
+    def train(self, batch: EpisodeBatch, t_env: int) -> dict[str, float]:
+        """One gradient update on ``batch``, logged at env step ``t_env``; returns the stats of this update."""
         logging_now = t_env - self.log_stats_t >= self.args.learner_log_interval
         self.diagnosing = logging_now and self.args.log_diagnostics
         weighted, stats = self.weighted_terms(batch)

@@ -69,7 +69,7 @@ def build_run(config: dict[str, Any], logger: Logger, token: str) -> Run:
     mac = mac_cls(scheme, groups, args)
     buffer = build_replay_buffer(args, scheme, groups, preprocess, env_info["episode_limit"])
     runner.setup(buffer.scheme, groups, preprocess, acting_controller(mac, args), device)
-    learner = learner_registry[args.learner](mac, buffer.scheme, logger, args)
+    learner = learner_registry[args.learner](mac, logger, args)
     learner.to(device)
     loop = LoopState(-args.test_interval - 1, -args.log_interval - 1, 0, 0)
     return Run(args, token, runner, buffer, learner, logger, loop, device)

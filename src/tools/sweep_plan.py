@@ -46,7 +46,7 @@ from utils.run_records import RecordError, config_defect, read_config, record_st
 # run but ignored by the run key and by the completed-run match (checkpoints and resumes leave
 # a run's numbers as they are: docs/lifecycle.md).
 EXECUTION_KEYS = frozenset({"local_results_path", "torch_threads", "use_cuda", "use_tensorboard", "save_model",
-                            "save_model_interval", "keep_checkpoints", "resume"})
+                            "save_model_interval", "keep_checkpoints", "resume", "console_metrics"})
 # A record made before a config key existed lacks it, and is a run of what the code did then. A key
 # is added with that behaviour as its default (a new behaviour is opted into by alg configs, as
 # DIOMIX's kl_grad_scale is), so its default stands for those records; the keys added otherwise are

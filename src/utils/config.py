@@ -16,6 +16,8 @@ from typing import Any
 
 import yaml
 
+from utils.logging import CONSOLE_METRICS
+
 CONFIG_DIR = Path(__file__).resolve().parents[2] / "config"
 
 # Keys whose value is a dict validated by its consumer (the env factory), not by this schema.
@@ -206,8 +208,9 @@ RANGES: dict[str, Range] = {
 # Keys that become a single folder name under results/.
 NAME_KEYS = ("name",)
 # String keys with a fixed set of values (each read by one builder: optimizer by
-# learners.utils.build_optimiser); registry names are checked by preflight.check_components.
-CHOICES: dict[str, tuple[str, ...]] = {"optimizer": ("adam", "adamw", "rmsprop")}
+# learners.utils.build_optimiser, console_metrics by utils.logging.Logger); registry names are
+# checked by preflight.check_components.
+CHOICES: dict[str, tuple[str, ...]] = {"optimizer": ("adam", "adamw", "rmsprop"), "console_metrics": CONSOLE_METRICS}
 # Keys that name a folder: empty would write into the current directory.
 PATH_KEYS = ("local_results_path",)
 
@@ -319,8 +322,9 @@ def build_config(alg: str, env: str, overrides: list[str], config_dir: Path = CO
     return config
 
 
-# Keys a resumed run may change; every other key must equal the checkpoint's.
-RESUME_OVERRIDABLE = ("t_max", "resume", "torch_threads", "use_cuda")
+# Keys a resumed run may change; every other key must equal the checkpoint's. (console_metrics
+# changes only the console; a checkpoint made before it existed resumes with the command line's.)
+RESUME_OVERRIDABLE = ("t_max", "resume", "torch_threads", "use_cuda", "console_metrics")
 
 
 def merge_resume_config(config: dict[str, Any], saved: dict[str, Any], t_env: int) -> dict[str, Any]:

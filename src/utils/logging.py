@@ -36,15 +36,36 @@ def get_console_logger() -> logging.Logger:
     return logger
 
 
+# The values of config key ``console_metrics`` (checked with the config: utils.config.CHOICES).
+CONSOLE_METRICS = ("compact", "all")
+# The compact block's stats (``console_metrics: compact``), in order, with their labels; a block
+# shows those logged since the last one: the return and win rate (where the env reports one) of
+# the training and the test episodes, the loss, epsilon, and, from controllers that execute
+# options (utils/option_analytics.py), the test episodes' option switch rate and mean duration.
+COMPACT_STATS: tuple[tuple[str, str], ...] = (
+    ("return_mean", "return"),
+    ("test_return_mean", "test return"),
+    ("won_mean", "win rate"),
+    ("test_won_mean", "test win rate"),
+    ("loss", "loss"),
+    ("epsilon", "epsilon"),
+    ("test_option_switch_rate", "option switch rate"),
+    ("test_option_duration_mean", "option duration"),
+)
+
+
 class Logger:
     """``log_stat(key, value, t)`` records a scalar at env step ``t`` in every sink.
 
     Sinks: TensorBoard (``setup_tb``), sacred's metrics.json (``setup_sacred``), and the
-    console summary ``print_recent_stats`` (mean of the values logged since the last summary).
+    console summary ``print_recent_stats`` (mean of the values logged since the last summary):
+    with ``console_metrics`` ``"compact"`` the COMPACT_STATS on one line, with ``"all"`` every
+    stat. TensorBoard and sacred get every stat either way.
     """
 
-    def __init__(self, console: logging.Logger):
+    def __init__(self, console: logging.Logger, console_metrics: str = "all"):
         self.console = console
+        self.console_metrics = console_metrics
         self.tb_writer = None
         self.tb_dir: Path | None = None
         self.sacred_run = None
@@ -87,9 +108,15 @@ class Logger:
             self.sacred_run.info.setdefault("timing", {}).setdefault(key, []).append([t, value])
 
     def print_recent_stats(self, header: str) -> None:
-        """One console block: ``header`` then every stat's recent mean, four per line."""
-        items = [f"{key:>22}: {np.mean([v for _, v in values]):10.4f}" for key, values in sorted(self.recent.items())]
-        lines = [header] + ["\t".join(items[i : i + 4]) for i in range(0, len(items), 4)]
+        """One console block of the stats logged since the last one (their means): ``header``,
+        then the compact line or every stat, four per line (``console_metrics``)."""
+        means = {key: float(np.mean([v for _, v in values])) for key, values in self.recent.items()}
+        if self.console_metrics == "compact":
+            shown = [f"{label} {means[key]:.4g}" for key, label in COMPACT_STATS if key in means]
+            lines = [header] + (["  " + " | ".join(shown)] if shown else [])
+        else:
+            items = [f"{key:>22}: {mean:10.4f}" for key, mean in sorted(means.items())]
+            lines = [header] + ["\t".join(items[i : i + 4]) for i in range(0, len(items), 4)]
         self.console.info("\n".join(lines))
         self.recent.clear()
 

@@ -86,8 +86,8 @@ def test_one_update_on_a_chunk_equals_one_on_whole_episodes(name):
     episodes = two_episodes(scheme, groups, preprocess)
     chunk = as_one_chunk(episodes, scheme, groups, preprocess)
     other = copy.deepcopy(learner)
-    learner.train(episodes, 0, 0)
-    other.train(chunk, 0, 0)
+    learner.train(episodes, 0)
+    other.train(chunk, 0)
     for a, b in zip(learner.params, other.params):
         assert torch.allclose(a, b, rtol=1e-4, atol=1e-6)
 

@@ -19,7 +19,8 @@ def toy():
 
 def test_norms_and_shares_of_each_weighted_term_per_group():
     x, y, c, terms = toy()
-    stats = term_gradient_stats(terms, {"x": [x], "y": [y]}, clip=1.0)
+    stats = term_gradient_stats(terms, {"x": [x], "y": [y]}, clip=1.0, optimiser=torch.optim.SGD([x, y], lr=0.1))
+    assert not any(key.startswith("diag_adam_share") for key in stats)  # no Adam moments: no Adam shares
     g_one_x = 2.0 * c                                  # [1, -2]
     g_two_x = 0.5 * 2 * x.detach() * 3.0              # [3, 6]
     g_two_y = torch.tensor([0.5 * 5.0])

@@ -89,7 +89,7 @@ def test_total_loss_is_td_minus_diversity_plus_stability_by_hand():
                     ce -= float((p[b, t - 1, i] * p[b, t, i].log()).sum())
                     ce_count += 1
     diversity = sum(float(((phi[k] - phi[j]) ** 2).sum()) for k in range(3) for j in range(3)) / 6
-    stats = learner.train(batch, t_env=0, episode_num=0)
+    stats = learner.train(batch, t_env=0)
     assert stats["loss_td"] == pytest.approx(td_sq / td_count, rel=1e-5)
     assert stats["subtask_diversity"] == pytest.approx(diversity, rel=1e-5)
     assert stats["selection_stability"] == pytest.approx(ce / ce_count, rel=1e-5)
@@ -102,7 +102,7 @@ def test_subtask_max_share_counts_filled_rollout_steps():
     batch.data["options"][:] = 2
     batch.data["options"][0, 0] = torch.tensor([[0], [1]])
     # 10 filled agent-steps, 8 of them subtask 2; the padding's options are never counted
-    assert learner.train(batch, 0, 0)["subtask_max_share"] == pytest.approx(0.8)
+    assert learner.train(batch, 0)["subtask_max_share"] == pytest.approx(0.8)
     assert learner.logger.values("subtask_max_share") == [pytest.approx(0.8)]
 
 
@@ -115,9 +115,9 @@ def test_padding_does_not_change_the_loss():
     noisy.data["obs"][1, 3:] = 1e3  # after episode 1's final observation (slot 2)
     other = copy.deepcopy(learner)
     torch.manual_seed(7)
-    expected = learner.train(batch, 0, 0)
+    expected = learner.train(batch, 0)
     torch.manual_seed(7)  # the same Gumbel draws in both updates
-    got = other.train(noisy, 0, 0)
+    got = other.train(noisy, 0)
     for key in ("loss", "loss_td", "selection_stability"):
         assert got[key] == pytest.approx(expected[key], rel=1e-6), key
 
@@ -126,7 +126,7 @@ def test_loss_falls_and_checkpoint_round_trip(tmp_path):
     torch.manual_seed(0)
     learner, scheme, groups, preprocess = make_learner(target_update_interval=10_000, lambda_phi=0.0, lambda_h=0.0)
     batch = make_batch(scheme, groups, preprocess)
-    losses = [learner.train(batch, t_env=i, episode_num=0)["loss"] for i in range(100)]
+    losses = [learner.train(batch, t_env=i)["loss"] for i in range(100)]
     assert np.mean(losses[-10:]) < 0.2 * np.mean(losses[:10])
     learner.save_models(tmp_path)
     fresh, *_ = make_learner()

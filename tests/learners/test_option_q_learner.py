@@ -6,8 +6,9 @@ import pytest
 import torch
 
 from components.episode_buffer import EpisodeBatch
-from learners.option_losses import individual_option_advantage, option_kl_loss_eq5
+from learners.option_losses import individual_option_advantage, option_kl_loss_eq5, option_loss_eq3
 from modules.mixers.input import MixerInput
+from modules.mixers.vdn import VDNMixer
 from modules.mixers.vdn_state import VDNStateMixer
 from tests_support import build_learner, make_args
 from utils.config import build_config
@@ -109,6 +110,23 @@ def test_advantage_is_non_positive_and_zero_at_greedy_option():
     a = individual_option_advantage(q)
     assert (a <= 0).all()
     assert torch.equal(a.gather(-1, q.argmax(-1, keepdim=True)), torch.zeros(4, 6, 3, 1))
+
+
+def test_option_loss_eq3_regresses_the_mixed_advantage_of_the_executing_options_on_the_targets():
+    """L_Omega with Psi = VDN on a [B=1, T=2, N=2, O=3] batch: A_tot_t = sum_i A^i(h_t, omega^i_t),
+    the mean of (A_tot_t - y_t)^2 over the masked-in steps; no gradient reaches the targets."""
+    values = torch.tensor([[[[0.0, -1.0, -2.0], [-0.5, 0.0, -3.0]],
+                            [[-4.0, 0.0, -1.0], [0.0, -2.0, -0.25]]]], requires_grad=True)
+    executing = torch.tensor([[[[1], [0]], [[2], [2]]]])
+    targets = torch.tensor([[1.0, 5.0]], requires_grad=True)
+    mask = torch.tensor([[1.0, 0.0]])
+    omega = option_loss_eq3(values, executing, torch.zeros(1, 2, 4), targets, mask, VDNMixer(2, 4))
+    assert torch.equal(omega.chosen, torch.tensor([[[-1.0, -0.5], [-1.0, -0.25]]]))
+    assert torch.equal(omega.a_tot, torch.tensor([[-1.5, -1.25]]))
+    assert torch.equal(omega.td_error, torch.tensor([[-2.5, -6.25]]))
+    assert omega.loss.item() == pytest.approx(2.5**2)  # step 1 is masked out
+    omega.loss.backward()
+    assert targets.grad is None and values.grad[0, 0, 0, 1] == pytest.approx(-5.0)  # 2 (A_tot - y)
 
 
 def test_kl_zero_for_equal_distributions_positive_otherwise_and_masked():
@@ -246,8 +264,8 @@ def test_padding_and_masked_slots_do_not_change_the_losses():
     loose, _ = other.compute_losses(padded)
     for key in ("loss_td", "loss_omega", "loss_lambda"):
         assert loose[key].item() == pytest.approx(tight[key].item(), rel=1e-5), key
-    learner.train(batch, 0, 0)
-    other.train(padded, 0, 0)
+    learner.train(batch, 0)
+    other.train(padded, 0)
     for a, b in zip(learner.params, other.params):
         assert torch.allclose(a, b, rtol=1e-4, atol=1e-6)
 
@@ -288,7 +306,7 @@ def test_option_values_learn_which_option_earns_the_reward(mixer):
     rng = np.random.default_rng(8)
     learner, *rest = make_learner(mixer=mixer, beta_lambda=0.0, lr=0.01, gamma=0.9, target_update_interval=20)
     for step in range(300):
-        learner.train(chain_batch(*rest, rng), step, 0)
+        learner.train(chain_batch(*rest, rng), step)
     _, qo, _, _ = forward_both(learner, chain_batch(*rest, rng))
     gap = (qo[:, :3, :, 0] - qo[:, :3, :, 1]).mean(dim=0)  # [step, agent] over the episodes' transitions
     assert (gap > 0.5).all(), gap
@@ -340,7 +358,7 @@ def test_train_logs_each_term_and_loss_falls():
     torch.manual_seed(5)
     learner, *rest = make_learner(target_update_interval=10_000, lr=0.003)
     batch = make_batch(*rest)
-    losses = [learner.train(batch, t_env=i, episode_num=0) for i in range(100)]
+    losses = [learner.train(batch, t_env=i) for i in range(100)]
     for key in ("loss", "loss_td", "loss_omega", "loss_lambda", "option_td_error_abs"):
         assert len(learner.logger.values(key)) == 100
     assert losses[-1]["loss_td"] < 0.1 * losses[0]["loss_td"]
@@ -352,7 +370,7 @@ def test_targets_sync_all_three_networks_and_checkpoint_roundtrip(tmp_path):
     learner, *rest = make_learner(target_update_interval=2)
     batch = make_batch(*rest)
     for i in range(2):
-        learner.train(batch, t_env=i, episode_num=0)
+        learner.train(batch, t_env=i)
     for online, target in ((learner.mac.agent, learner.target_mac.agent), (learner.mixer, learner.target_mixer),
                            (learner.option_mixer, learner.target_option_mixer)):
         assert all(torch.equal(a, b) for a, b in zip(online.state_dict().values(), target.state_dict().values()))
@@ -433,7 +451,7 @@ def test_diagnostics_log_every_term_and_group_and_leave_the_update_unchanged():
         learner, *rest = make_learner(log_diagnostics=flag, option_trunk_grad=True)
         batch = make_batch(*rest)
         for step in range(3):
-            stats = learner.train(batch, t_env=step, episode_num=0)
+            stats = learner.train(batch, t_env=step)
         params.append([p.detach().clone() for p in learner.params])
     for a, b in zip(*params):
         assert torch.equal(a, b)

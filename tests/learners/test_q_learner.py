@@ -24,7 +24,7 @@ def test_loss_falls_on_a_fixed_batch():
     torch.manual_seed(0)
     learner, scheme, groups, preprocess = make_learner(target_update_interval=10_000, lr=0.005)
     batch = make_batch(scheme, groups, preprocess)
-    losses = [learner.train(batch, t_env=i, episode_num=0)["loss"] for i in range(60)]
+    losses = [learner.train(batch, t_env=i)["loss"] for i in range(60)]
     assert losses[-1] < 0.1 * losses[0]
 
 
@@ -51,7 +51,7 @@ def test_loss_equals_hand_computed_double_q_td():
             y = batch["reward"][b, t, 0] + 0.5 * (1 - done) * boot
             expected_sq += float((chosen - y) ** 2)
             count += 1
-    stats = learner.train(batch, t_env=0, episode_num=0)
+    stats = learner.train(batch, t_env=0)
     assert stats["loss"] == pytest.approx(expected_sq / count, rel=1e-5)
 
 
@@ -66,7 +66,7 @@ def test_double_q_target_uses_online_argmax():
         learner.mac.agent.fc2.bias.copy_(torch.tensor([1.0, 0.0, 0.0]))
         learner.target_mac.agent.fc2.weight.zero_()
         learner.target_mac.agent.fc2.bias.copy_(torch.tensor([5.0, 100.0, 100.0]))
-    stats = learner.train(batch, t_env=0, episode_num=0)
+    stats = learner.train(batch, t_env=0)
     rewards = batch["reward"][:, 0, 0]
     assert stats["target_mean"] == pytest.approx(float((rewards + 2 * 5.0).mean()), rel=1e-5)
     learner_nd, *_ = make_learner(mixer="vdn", gamma=1.0, double_q=False)
@@ -74,7 +74,7 @@ def test_double_q_target_uses_online_argmax():
     with torch.no_grad():
         learner_nd.target_mac.agent.load_state_dict(learner.target_mac.agent.state_dict())
         learner_nd.target_mac.agent.fc2.bias.copy_(torch.tensor([5.0, 100.0, 100.0]))
-    stats_nd = learner_nd.train(batch, t_env=0, episode_num=0)
+    stats_nd = learner_nd.train(batch, t_env=0)
     assert stats_nd["target_mean"] == pytest.approx(float((rewards + 2 * 100.0).mean()), rel=1e-5)
 
 
@@ -86,7 +86,7 @@ def test_unavailable_actions_never_bootstrap():
         learner.mac.agent.fc2.weight.zero_()
         learner.mac.agent.fc2.bias.copy_(torch.tensor([9.0, 9.0, 0.0]))
         learner.target_mac.agent.load_state_dict(learner.mac.agent.state_dict())
-    stats = learner.train(batch, t_env=0, episode_num=0)
+    stats = learner.train(batch, t_env=0)
     assert stats["target_mean"] == pytest.approx(float(batch["reward"][:, 0, 0].mean()), abs=1e-5)
 
 
@@ -97,17 +97,17 @@ def test_padding_does_not_change_the_loss():
     noisy = EpisodeBatch(scheme, groups, 2, 4, data={k: v.clone() for k, v in batch.data.items()}, preprocess=preprocess)
     noisy.data["reward"][1, 2:] = 1e3  # after episode 1's end: masked
     other = copy.deepcopy(learner)
-    assert learner.train(batch, 0, 0)["loss"] == pytest.approx(other.train(noisy, 0, 0)["loss"], rel=1e-6)
+    assert learner.train(batch, 0)["loss"] == pytest.approx(other.train(noisy, 0)["loss"], rel=1e-6)
 
 
 def test_target_sync_interval():
     learner, scheme, groups, preprocess = make_learner(target_update_interval=3)
     batch = make_batch(scheme, groups, preprocess)
     before = copy.deepcopy(learner.target_mac.agent.state_dict())
-    learner.train(batch, 0, 0)
-    learner.train(batch, 0, 0)
+    learner.train(batch, 0)
+    learner.train(batch, 0)
     assert all(torch.equal(before[k], v) for k, v in learner.target_mac.agent.state_dict().items())
-    learner.train(batch, 0, 0)
+    learner.train(batch, 0)
     online = learner.mac.agent.state_dict()
     assert all(torch.equal(online[k], v) for k, v in learner.target_mac.agent.state_dict().items())
 
@@ -116,7 +116,7 @@ def test_checkpoint_round_trip_and_shape_mismatch(tmp_path):
     from utils.checkpoint import CheckpointError
 
     learner, scheme, groups, preprocess = make_learner()
-    learner.train(make_batch(scheme, groups, preprocess), 0, 0)
+    learner.train(make_batch(scheme, groups, preprocess), 0)
     learner.save_models(tmp_path)
     fresh, *_ = make_learner()
     fresh.load_models(tmp_path)

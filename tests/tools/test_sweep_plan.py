@@ -49,7 +49,7 @@ def test_grid_expands_seed_major_with_tags():
 def test_run_key_is_stable_and_ignores_order_and_execution_keys():
     a = RunSpec("qmix", "mpe_spread", 1, tuple(sorted(parse_override_items(["lr=0.001", "t_max=500"]).items())))
     b = RunSpec("qmix", "mpe_spread", 1, (("lr", 0.001), ("t_max", 500), ("torch_threads", 1),
-                                          ("local_results_path", "/elsewhere")))
+                                          ("local_results_path", "/elsewhere"), ("console_metrics", "all")))
     assert a.key == b.key and len(a.key) == 12
     assert a.key != RunSpec("qmix", "mpe_spread", 2, a.overrides).key
     assert a.key != RunSpec("vdn", "mpe_spread", 1, a.overrides).key
@@ -98,6 +98,10 @@ def test_a_record_is_a_specs_run_only_when_its_whole_config_is():
     assert configs_agree(expected, dict(expected))
     assert configs_agree(expected, {**expected, "local_results_path": "elsewhere", "torch_threads": 9})  # execution keys
     assert configs_agree(expected, {**expected, "a_removed_key": 1})  # gone from config/default.yaml: not compared
+    # console_metrics only changes the console: a run printed with either view, or before the key, is the spec's
+    assert configs_agree(expected, {**expected, "console_metrics": "all"})
+    assert configs_agree(expected_config(RunSpec("qmix", "smax_2s3z", 1, (("lr", 0.0005), ("console_metrics", "all")))),
+                         without(expected, "console_metrics"))
     # made before log_diagnostics and option_target existed: the code then did what their defaults do
     assert configs_agree(expected, without(expected, "log_diagnostics", "option_target", "kl_grad_scale"))
     # made before option_trunk_grad existed, when every DIOMIX loss term trained the trunk: not false

@@ -196,6 +196,28 @@ def test_an_unknown_optimizer_is_refused_naming_the_key_and_every_valid_one_buil
         build_optimiser([torch.nn.Parameter(torch.zeros(1))], SimpleNamespace(**vars(args), optimizer=name))
 
 
+def test_console_metrics_defaults_to_compact_and_a_bad_value_exits_2_naming_the_key_and_the_valid_ones(tmp_path, capsys):
+    from main import main
+
+    assert build_config("diomix", "smax_3m", [])["console_metrics"] == "compact"
+    assert build_config("diomix", "smax_3m", ["console_metrics=all"])["console_metrics"] == "all"
+    results = tmp_path / "results"
+    assert main(["--config=qmix", "--env-config=mpe_spread", "with", "console_metrics=verbose",
+                 f"local_results_path={results}"]) == 2
+    assert "config key 'console_metrics': unknown value 'verbose' (valid: compact, all)" in capsys.readouterr().err
+    assert not results.exists()
+
+
+def test_a_resume_may_change_console_metrics_also_from_a_checkpoint_made_before_it():
+    from utils.config import merge_resume_config
+
+    config = build_config("qmix", "mpe_spread", ["console_metrics=all", "t_max=2000"])
+    saved = {key: value for key, value in build_config("qmix", "mpe_spread", []).items() if key != "console_metrics"}
+    assert merge_resume_config(config, saved, 1000)["console_metrics"] == "all"
+    with pytest.raises(ConfigError, match="'lr'"):
+        merge_resume_config({**config, "lr": 0.5}, saved, 1000)
+
+
 @pytest.mark.parametrize("value", ["", "' '"])
 def test_an_empty_local_results_path_is_refused_naming_the_key(value):
     with pytest.raises(ConfigError, match=r"config key 'local_results_path' is empty: it would write into the "
