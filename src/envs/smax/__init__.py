@@ -1,4 +1,5 @@
-"""Numpy port of JaxMARL's SMAX (jaxmarl 0.2.0 semantics): world core, heuristic, training env.
+"""Numpy port of JaxMARL's SMAX (jaxmarl 0.2.0 semantics, or 0.0.2's with ``jaxmarl_version="0.0.2"``):
+world core, heuristic, training env.
 
 Rendering (``envs.smax.render``) imports matplotlib and is left out of this namespace.
 """

@@ -23,25 +23,29 @@ def env_step_batch(state, obs, ally_actions, default_target, last_attacked, unif
     """One ``SMAXEnv`` step of every env, written into the ``out_*`` buffers.
 
     state / out_state: tuples (positions [B, N, 2], alive, health, cooldowns, types, teams,
-    prev_moves [B, N, 2], prev_attacks, step [B], done [B]) with the dtypes of ``SMAXState``
+    prev_moves [B, N, 2], prev_attacks, prev_actions, step [B], done [B]) with the dtypes of ``SMAXState``
     (out_state's types and teams are not written); obs: [B, N, obs_dim] the observations of
     ``state``; ally_actions: [B, n_allies] int64, valid for envs not done (the others stop);
     default_target [B, n_enemies, 2], last_attacked [B, n_enemies]: the heuristic's state;
     uniforms: [B, 2 n_enemies n_allies + S N] U[0, 1) draws, the heuristic's block
     [2, n_enemies, n_allies] then the cooldown jitter [S, N] of each env.
     world: (attack_targets, moves, type_table, params, num_allies, max_steps, walls_cause_death,
-    self_play); heuristic: (first_slot, sight, attack_range, map_size, diagonal, random_attack,
-    shoot); observer: (slots, hidden, obs_table, inv_last_action, map_size, max_health).
+    self_play, dead_units_act); heuristic: (first_slot, stride, sight, attack_range, map_size,
+    diagonal, random_attack, shoot); observer: (slots, hidden, obs_table, inv_last_action,
+    map_size, max_health, raw_features). The two flags (jaxmarl 0.0.2's rules) are the same for
+    every env of a world: ``step_env`` and ``observe_env`` pick the copy of their loops compiled
+    for the flag's value, once per env.
 
     Writes the next state, rewards [B, 2], the next observations and avail masks, the world
     state [B, 12 N] and the heuristic's next state. An env already done keeps its state, gets
     reward 0, and (like ``HeuristicEnemySMAX``) its enemies still act on their observations.
     """
-    positions, alive, health, cooldowns, types, teams, prev_moves, prev_attacks, step, done = state
-    o_pos, o_alive, o_health, o_cooldown, _, _, o_moves, o_attacks, o_step, o_done = out_state
-    attack_targets, moves, type_table, params, num_allies, max_steps, walls_cause_death, self_play = world
-    first_slot, sight, attack_range, map_size, diagonal, random_attack, shoot = heuristic
-    slots, hidden, obs_table, inv_last_action, obs_map_size, max_health = observer
+    positions, alive, health, cooldowns, types, teams, prev_moves, prev_attacks, prev_actions, step, done = state
+    o_pos, o_alive, o_health, o_cooldown, _, _, o_moves, o_attacks, o_actions, o_step, o_done = out_state
+    (attack_targets, moves, type_table, params, num_allies, max_steps, walls_cause_death, self_play,
+     dead_units_act) = world
+    first_slot, stride, sight, attack_range, map_size, diagonal, random_attack, shoot = heuristic
+    slots, hidden, obs_table, inv_last_action, obs_map_size, max_health, raw_features = observer
     batch, n = alive.shape
     num_enemies = n - num_allies
     drawn = 2 * num_enemies * num_allies
@@ -59,6 +63,7 @@ def env_step_batch(state, obs, ally_actions, default_target, last_attacked, unif
     o_cooldown[:] = cooldowns
     o_moves[:] = prev_moves
     o_attacks[:] = prev_attacks
+    o_actions[:] = prev_actions
     o_step[:] = step
     o_done[:] = done
     rewards[:] = 0.0
@@ -66,18 +71,18 @@ def env_step_batch(state, obs, ally_actions, default_target, last_attacked, unif
         heuristic_flat[:] = uniforms[b, :drawn]
         jitter_flat[:] = uniforms[b, drawn:]
         heuristic_env(obs[b, num_allies:], default_target[b], last_attacked[b], heuristic_uniforms, num_allies,
-                      first_slot, sight, attack_range, map_size, diagonal, random_attack, shoot,
+                      first_slot, stride, sight, attack_range, map_size, diagonal, random_attack, shoot,
                       joint[num_allies:], out_default[b], out_last[b], enemy_scratch)
         for i in range(num_allies):
             joint[i] = STOP if done[b] else ally_actions[b, i]
         if not done[b]:
             o_done[b] = step_env(o_pos[b], o_alive[b], o_health[b], o_cooldown[b], types[b], o_moves[b],
-                                 o_attacks[b], health[b], step[b], joint, jitter, attack_targets, moves,
-                                 type_table, params, num_allies, max_steps, walls_cause_death, self_play,
-                                 rewards[b], world_scratch)
+                                 o_attacks[b], o_actions[b], health[b], step[b], joint, jitter, attack_targets,
+                                 moves, type_table, params, num_allies, max_steps, walls_cause_death, self_play,
+                                 dead_units_act, rewards[b], world_scratch)
             o_step[b] = step[b] + 1
-        observe_env(o_pos[b], o_alive[b], o_health[b], types[b], o_cooldown[b], o_moves[b], o_attacks[b], slots,
-                    hidden, obs_table, inv_last_action, obs_map_size, num_allies, out_obs[b],
-                    out_avail_allies[b], out_avail_enemies[b])
+        observe_env(o_pos[b], o_alive[b], o_health[b], types[b], o_cooldown[b], o_moves[b], o_attacks[b],
+                    o_actions[b], slots, hidden, obs_table, inv_last_action, obs_map_size, raw_features, num_allies,
+                    out_obs[b], out_avail_allies[b], out_avail_enemies[b])
         world_state_env(o_pos[b], o_alive[b], o_health[b], types[b], o_cooldown[b], teams[b], max_health,
                         out_world_state[b])

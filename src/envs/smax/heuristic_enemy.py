@@ -9,7 +9,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from envs.smax.heuristic_kernel import heuristic_batch
-from envs.smax.observations import N_UNIT_FEATURES
 from envs.smax.streams import RNG, uniform
 from envs.smax.world import SMAXWorld
 
@@ -46,14 +45,15 @@ class HeuristicPolicy:
         self.team_size = world.num_allies if team == 0 else world.num_enemies
         self.num_opponents = world.num_enemies if team == 0 else world.num_allies
         self.obs_dim = world.obs_dim
-        self._first_slot = (self.team_size - 1) * N_UNIT_FEATURES
+        self._stride = world.observer.unit_features  # 13, or 11 in jaxmarl 0.0.2's observation
+        self._first_slot = (self.team_size - 1) * self._stride
         self._map_size = np.asarray([world.map_width, world.map_height], dtype=np.float32)
         self._diagonal = np.float32(np.linalg.norm(self._map_size))
         self._attack_range = world.unit_type_attack_ranges
         self._sight_range = world.unit_type_sight_ranges
         # heuristic_kernel's arguments after num_opponents (env_kernels.env_step_batch's heuristic tuple)
-        self.kernel_constants = (self._first_slot, self._sight_range, self._attack_range, self._map_size,
-                                 self._diagonal, attack_mode == "random", self.shoot)
+        self.kernel_constants = (self._first_slot, self._stride, self._sight_range, self._attack_range,
+                                 self._map_size, self._diagonal, attack_mode == "random", self.shoot)
 
     def initial_state(self, batch_size: int) -> HeuristicPolicyState:
         """No default target yet (zeros) and no last target (-1), for every env and unit."""

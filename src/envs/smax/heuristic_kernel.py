@@ -4,21 +4,22 @@ from __future__ import annotations
 import numpy as np
 
 from envs.smax.jit import kernel
-from envs.smax.observation_kernels import N_MOVE_ACTIONS, N_OWN_FEATURES, N_UNIT_FEATURES
+from envs.smax.observation_kernels import N_MOVE_ACTIONS, N_OWN_FEATURES
 
 _ZERO = np.float32(0.0)
 _ONE = np.float32(1.0)
 
 
 @kernel
-def heuristic_batch(obs, default_target, last_attacked, uniforms, num_opponents, first_slot, sight, attack_range,
-                    map_size, diagonal, random_attack, shoot):
+def heuristic_batch(obs, default_target, last_attacked, uniforms, num_opponents, first_slot, stride, sight,
+                    attack_range, map_size, diagonal, random_attack, shoot):
     """Actions of every unit of one team from its unit_list observations.
 
     obs [B, n, obs_dim] float32; default_target [B, n, 2] float32 (0 before the first call);
     last_attacked [B, n] int64 (opposing slot, -1 for none); uniforms [B, 2, n, K] float32
     U[0, 1) (row 0 picks the chase target, row 1 the random-mode attack target); num_opponents:
-    K; first_slot: the feature offset of the first opposing slot; sight, attack_range [6] float32 per type;
+    K; first_slot: the feature offset of the first opposing slot; stride: the features per slot (13 in
+    jaxmarl 0.2.0's observation, 11 in 0.0.2's); sight, attack_range [6] float32 per type;
     map_size [2]; diagonal: the map diagonal (an unreachable distance).
 
     Returns ``(actions [B, n] int64, default_target, last_attacked)`` (fresh arrays).
@@ -29,8 +30,8 @@ def heuristic_batch(obs, default_target, last_attacked, uniforms, num_opponents,
     next_last = np.empty((batch, n), dtype=np.int64)
     scratch = heuristic_scratch(num_opponents)
     for b in range(batch):
-        heuristic_env(obs[b], default_target[b], last_attacked[b], uniforms[b], num_opponents, first_slot, sight,
-                      attack_range, map_size, diagonal, random_attack, shoot, actions[b], next_default[b],
+        heuristic_env(obs[b], default_target[b], last_attacked[b], uniforms[b], num_opponents, first_slot, stride,
+                      sight, attack_range, map_size, diagonal, random_attack, shoot, actions[b], next_default[b],
                       next_last[b], scratch)
     return actions, next_default, next_last
 
@@ -43,9 +44,9 @@ def heuristic_scratch(num_opponents):
             np.empty(num_opponents, dtype=np.bool_), np.empty(num_opponents, dtype=np.bool_))
 
 
-@kernel
-def heuristic_env(obs, default_target, last_attacked, uniforms, num_opponents, first_slot, sight, attack_range,
-                  map_size, diagonal, random_attack, shoot, actions, next_default, next_last, scratch):
+@kernel(inline=True)
+def heuristic_env(obs, default_target, last_attacked, uniforms, num_opponents, first_slot, stride, sight,
+                  attack_range, map_size, diagonal, random_attack, shoot, actions, next_default, next_last, scratch):
     """``heuristic_batch`` of one env: obs [n, obs_dim], default_target [n, 2], last_attacked
     [n], uniforms [2, n, K]; writes actions [n], next_default [n, 2] and next_last [n]."""
     dist, rel, shootable, visible = scratch
@@ -59,7 +60,7 @@ def heuristic_env(obs, default_target, last_attacked, uniforms, num_opponents, f
         can_shoot = False
         can_see = False
         for k in range(num_opponents):
-            at = first_slot + N_UNIT_FEATURES * k
+            at = first_slot + stride * k
             visible[k] = row[at] > _ZERO
             rel[k, 0] = row[at + 1] * sight[kind]
             rel[k, 1] = row[at + 2] * sight[kind]

@@ -60,9 +60,19 @@ if _fallback is not None:
 _STAMP = core_stamp()
 
 
-def kernel(func: Callable) -> CPUDispatcher:
-    """``numba.njit(cache=True, nogil=True)``, its disk cache keyed on ``core_stamp()``."""
-    dispatcher = numba.njit(cache=True, nogil=True)(func)
-    # numba's own stamp is the (mtime, size) of func's file; the index stores ours instead
-    dispatcher._cache._cache_file._source_stamp = _STAMP
-    return dispatcher
+def kernel(func: Callable | None = None, *, inline: bool = False) -> CPUDispatcher | Callable[[Callable], CPUDispatcher]:
+    """``numba.njit(cache=True, nogil=True)``, its disk cache keyed on ``core_stamp()``.
+
+    ``@kernel(inline=True)``: numba inlines the function into each compiled caller
+    (``inline="always"``, at the level of numba's IR). The per-env kernels are inlined so into the
+    loops over the envs that call them (measured: a fused ``SMAXEnv`` step 5-10 % faster than with
+    calls), and a caller that passes a constant flag gets a copy with the flag's branches folded
+    away (one statement of a rule, no branch left in the hot loops for either value).
+    """
+    def build(f: Callable) -> CPUDispatcher:
+        dispatcher = numba.njit(cache=True, nogil=True, inline="always" if inline else "never")(f)
+        # numba's own stamp is the (mtime, size) of f's file; the index stores ours instead
+        dispatcher._cache._cache_file._source_stamp = _STAMP
+        return dispatcher
+
+    return build if func is None else build(func)

@@ -12,12 +12,14 @@ from envs.smax.observation_kernels import (
     N_OWN_FEATURES,
     N_STATE_FEATURES,
     N_UNIT_FEATURES,
+    N_UNIT_FEATURES_002,
     observe_batch,
     world_state_batch,
 )
 from envs.smax.state import SMAXState
 
-__all__ = ["N_MOVE_ACTIONS", "N_OWN_FEATURES", "N_STATE_FEATURES", "N_UNIT_FEATURES", "Observer", "slot_order"]
+__all__ = ["N_MOVE_ACTIONS", "N_OWN_FEATURES", "N_STATE_FEATURES", "N_UNIT_FEATURES", "N_UNIT_FEATURES_002", "Observer",
+           "slot_order"]
 
 
 def slot_order(num_allies: int, num_enemies: int) -> np.ndarray:
@@ -40,13 +42,15 @@ class Observer:
     """Builds observations, world states and avail masks, with per-world tables precomputed.
 
     ``health``, ``sight``, ``cooldown``, ``attack_range``: the world's per-type ``[6]`` float32
-    constants (max health, sight range, base weapon cooldown, attack range). Every method takes
-    a state whose fields have the dtypes of ``SMAXState`` (``SMAXState.canonical``).
+    constants (max health, sight range, base weapon cooldown, attack range). ``raw_features``:
+    jaxmarl 0.0.2's observation (11 features per other unit, raw last action and cooldowns)
+    instead of 0.2.0's (13, normalised). Every method takes a state whose fields have the dtypes
+    of ``SMAXState`` (``SMAXState.canonical``).
     """
 
     def __init__(self, num_allies: int, num_enemies: int, health: np.ndarray, sight: np.ndarray,
                  cooldown: np.ndarray, map_width: float, map_height: float, see_enemy_actions: bool,
-                 attack_range: np.ndarray) -> None:
+                 attack_range: np.ndarray, raw_features: bool = False) -> None:
         self.num_allies, self.num_enemies = num_allies, num_enemies
         self.num_units = n = num_allies + num_enemies
         self.slots = slot_order(num_allies, num_enemies)
@@ -63,10 +67,13 @@ class Observer:
             np.stack([one / self._health, one / cooldown, sight, one / sight, attack_range], axis=1), dtype=np.float32)
         self._observers = {None: slice(0, n), 0: slice(0, num_allies), 1: slice(num_allies, n)}
         self._map_size = np.asarray([map_width, map_height], dtype=np.float32)
+        self.raw_features = bool(raw_features)
         # the order of env_kernels.env_step_batch's observer tuple
         self.kernel_constants = (self.slots, self._hidden, self._table, self._inv_last_action, self._map_size,
-                                 self._health)
-        self.obs_dim = N_UNIT_FEATURES * (n - 1) + N_OWN_FEATURES
+                                 self._health, self.raw_features)
+        # features per other unit
+        self.unit_features = N_UNIT_FEATURES_002 if self.raw_features else N_UNIT_FEATURES
+        self.obs_dim = self.unit_features * (n - 1) + N_OWN_FEATURES
         self.state_dim = (N_STATE_FEATURES + 2) * n
 
     def observe(self, state: SMAXState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -80,8 +87,9 @@ class Observer:
         """
         return observe_batch(
             state.unit_positions, state.unit_alive, state.unit_health, state.unit_types,
-            state.unit_weapon_cooldowns, state.prev_movement_actions, state.prev_attack_actions,
-            self.slots, self._hidden, self._table, self._inv_last_action, self._map_size, self.num_allies,
+            state.unit_weapon_cooldowns, state.prev_movement_actions, state.prev_attack_actions, state.prev_actions,
+            self.slots, self._hidden, self._table, self._inv_last_action, self._map_size, self.raw_features,
+            self.num_allies,
         )
 
     def unit_list(self, state: SMAXState, team: int | None = None) -> np.ndarray:

@@ -35,6 +35,10 @@ class SMAXEnv(MultiAgentEnv):
     ``truncated`` keep their terminal values, its reward is 0 and its actions are ignored.
     There is no auto-reset. ``episode_limit`` is ``max_steps + 1`` (JaxMARL's off-by-one).
 
+    ``jaxmarl_version`` ("0.2.0", default, or "0.0.2", the JaxMARL paper's release) picks the
+    rules (``SMAXWorld``); under "0.0.2" obs are ``[B, n_allies, 11 (N - 1) + 10]`` and
+    ``get_env_info`` declares no ``obs_bound`` (the raw features are unbounded).
+
     Randomness: ``reset(seed)`` derives one stream per env from
     ``numpy.random.default_rng(seed)`` (``EnvStreams.from_seed``); env b's episode depends
     only on ``seed``, b and its ally actions, not on B.
@@ -147,15 +151,12 @@ class SMAXEnv(MultiAgentEnv):
         return self._avail.copy()
 
     def get_env_info(self) -> dict[str, Any]:
-        return {
+        info = {
             "n_agents": self.n_agents,
             "n_actions": self.n_actions,
             "obs_shape": self.world.obs_dim,
             "state_shape": self.world.state_dim,
             "episode_limit": self.episode_limit,
-            # every observation feature is normalised into [-1, 1] (docs/smax.md): lets the
-            # replay buffer store observations as uint8 codes (buffer_obs_dtype=uint8)
-            "obs_bound": 1.0,
             # obs and state are a function of the units' arrays: lets the replay buffer store
             # those instead (buffer_obs_dtype=units)
             "unit_snapshot": self.unit_rebuilder,
@@ -164,6 +165,12 @@ class SMAXEnv(MultiAgentEnv):
             "unit_type_names": list(UNIT_TYPE_NAMES),
             "agent_unit_types": self._agent_unit_types(),
         }
+        if not self.world.jaxmarl_002:
+            # every jaxmarl 0.2.0 observation feature is normalised into [-1, 1] (docs/smax.md):
+            # lets the replay buffer store observations as uint8 codes (buffer_obs_dtype=uint8).
+            # 0.0.2's raw last actions and cooldowns have no bound, so it declares none
+            info["obs_bound"] = 1.0
+        return info
 
     def _agent_unit_types(self) -> list[str]:
         """Type name of each ally ("random" on SMACv2 maps, where types are drawn per episode)."""

@@ -26,19 +26,22 @@ TAKEN = "unit_snapshot_taken"
 class SMAXRebuilder(UnitSnapshotRebuilder):
     """The observer constants of one SMAX world and the snapshot layout (N units):
 
-    unit_positions [N, 2], unit_health [N], unit_weapon_cooldowns [N], prev_movement_actions
-    [N, 2] float32; unit_alive [N] bool; unit_types [N] uint8; prev_attack_actions [N] int32;
-    unit_snapshot_taken [1] uint8. Unit teams are not stored: the same in every episode of a map.
-    Rebuilds obs ``[n_allies, obs_dim]`` and state ``[12 N]``.
+    unit_positions [N, 2], unit_health [N], unit_weapon_cooldowns [N] float32; unit_alive [N]
+    bool; unit_types [N] uint8; unit_snapshot_taken [1] uint8; then what the observations read
+    of the last actions: prev_movement_actions [N, 2] float32 and prev_attack_actions [N] int32
+    (jaxmarl 0.2.0), or prev_actions [N] int32 (``jaxmarl_version="0.0.2"``). Unit teams are not
+    stored: the same in every episode of a map. Rebuilds obs ``[n_allies, obs_dim]`` and state
+    ``[12 N]``.
     """
 
     def __init__(self, world: SMAXWorld) -> None:
         n = world.num_units
         self.map_name = world.map_name
         self.num_allies = world.num_allies
-        self.constants = world.observer.kernel_constants  # slots, hidden, obs_table, inv_last_action, map_size, max_health
+        # slots, hidden, obs_table, inv_last_action, map_size, max_health, raw_features
+        self.constants = world.observer.kernel_constants
         self.teams = world.team.astype(np.float32)
-        self.fields = {
+        self._arrays = {
             "unit_positions": ((n, 2), np.dtype(np.float32)),
             "unit_alive": ((n,), np.dtype(np.bool_)),
             "unit_health": ((n,), np.dtype(np.float32)),
@@ -46,8 +49,11 @@ class SMAXRebuilder(UnitSnapshotRebuilder):
             "unit_weapon_cooldowns": ((n,), np.dtype(np.float32)),
             "prev_movement_actions": ((n, 2), np.dtype(np.float32)),
             "prev_attack_actions": ((n,), np.dtype(np.int32)),
-            TAKEN: ((1,), np.dtype(np.uint8)),
+            "prev_actions": ((n,), np.dtype(np.int32)),
         }
+        unread = ("prev_movement_actions", "prev_attack_actions") if world.observer.raw_features else ("prev_actions",)
+        self.fields = {name: spec for name, spec in self._arrays.items() if name not in unread}
+        self.fields[TAKEN] = ((1,), np.dtype(np.uint8))
         self.rebuilds = {"obs": (world.num_allies, world.obs_dim), "state": (world.state_dim,)}
         self._taken = np.ones((0, 1), dtype=np.uint8)
 
@@ -65,10 +71,11 @@ class SMAXRebuilder(UnitSnapshotRebuilder):
         count = snapshot[TAKEN].shape[0]
         obs = np.empty((count,) + self.rebuilds["obs"], dtype=np.float32)
         state = np.empty((count,) + self.rebuilds["state"], dtype=np.float32)
-        slots, hidden, obs_table, inv_last_action, map_size, max_health = self.constants
-        arrays = [np.ascontiguousarray(snapshot[name], dtype=dtype) for name, (_, dtype) in self.fields.items()]
-        *units, taken = arrays
-        rebuild_batch(*units, taken.reshape(count), slots, hidden, obs_table, inv_last_action, map_size, max_health,
+        slots, hidden, obs_table, inv_last_action, map_size, max_health, raw_features = self.constants
+        units = [np.ascontiguousarray(snapshot[name], dtype=dtype) if name in self.fields
+                 else np.zeros((count,) + shape, dtype=dtype) for name, (shape, dtype) in self._arrays.items()]
+        taken = np.ascontiguousarray(snapshot[TAKEN], dtype=np.uint8).reshape(count)
+        rebuild_batch(*units, taken, slots, hidden, obs_table, inv_last_action, map_size, max_health, raw_features,
                       self.teams, self.num_allies, obs, state)
         return {"obs": obs, "state": state}
 

@@ -16,16 +16,18 @@ _ZERO = np.float32(0.0)
 
 
 @kernel
-def rebuild_batch(positions, alive, health, types, cooldowns, prev_moves, prev_attacks, taken, slots, hidden,
-                  obs_table, inv_last_action, map_size, max_health, teams, num_allies, obs, state):
+def rebuild_batch(positions, alive, health, types, cooldowns, prev_moves, prev_attacks, prev_actions, taken, slots,
+                  hidden, obs_table, inv_last_action, map_size, max_health, raw_features, teams, num_allies, obs,
+                  state):
     """The allies' observations and the world state of M snapshots, written into ``obs`` and ``state``.
 
     positions [M, N, 2], health [M, N], cooldowns [M, N], prev_moves [M, N, 2] float32; alive
-    [M, N] bool; types [M, N] uint8; prev_attacks [M, N] int32; taken [M] uint8 (0: a slot no
-    snapshot was written to: its obs and state stay zero, as stored ones are); the observer's
+    [M, N] bool; types [M, N] uint8; prev_attacks [M, N], prev_actions [M, N] int32 (the
+    observation reads the first two, or with raw_features the third); taken [M] uint8 (0: a slot
+    no snapshot was written to: its obs and state stay zero, as stored ones are); the observer's
     constants as in ``observe_batch`` plus max_health [6] float32 and teams [N] float32 (the
-    unit teams, the same in every episode of a map). obs: [M, n_allies, 13 (N-1) + 10] float32,
-    state: [M, 12 N] float32.
+    unit teams, the same in every episode of a map). obs: [M, n_allies, F (N-1) + 10] float32
+    (F = 13, or 11 with raw_features), state: [M, 12 N] float32.
     """
     count, n = alive.shape
     num_enemies = n - num_allies
@@ -37,6 +39,7 @@ def rebuild_batch(positions, alive, health, types, cooldowns, prev_moves, prev_a
             obs[m] = _ZERO
             state[m] = _ZERO
             continue
-        observe_env(positions[m], alive[m], health[m], types[m], cooldowns[m], prev_moves[m], prev_attacks[m], slots,
-                    hidden, obs_table, inv_last_action, map_size, num_allies, obs[m], avail_allies, avail_enemies)
+        observe_env(positions[m], alive[m], health[m], types[m], cooldowns[m], prev_moves[m], prev_attacks[m],
+                    prev_actions[m], slots, hidden, obs_table, inv_last_action, map_size, raw_features, num_allies,
+                    obs[m], avail_allies, avail_enemies)
         world_state_env(positions[m], alive[m], health[m], types[m], cooldowns[m], teams, max_health, state[m])

@@ -31,8 +31,11 @@ def reset_layout(world: SMAXWorld, rng: RNG, batch_size: int) -> tuple[np.ndarra
 
 
 def _standard(world: SMAXWorld, rng: RNG, batch_size: int) -> np.ndarray:
-    """Allies around (W/4, H/2), enemies around (3W/4, H/2), each coordinate + U(-2, 2)."""
-    w, h = world.map_width, world.map_height
+    """Allies around (W/4, H/2), enemies around (3W/4, H/2), each coordinate + U(-2, 2).
+
+    jaxmarl 0.0.2 fixes the centres at (8, 16) and (24, 16), those of a 32 x 32 map, whatever
+    the map size."""
+    w, h = (32.0, 32.0) if world.jaxmarl_002 else (world.map_width, world.map_height)
     centres = np.where(world.team[:, None], [3 * w / 4, h / 2], [w / 4, h / 2]).astype(np.float32)
     noise = uniform(rng, batch_size, (world.num_units, 2)) * 4.0 - 2.0
     return (centres + noise).astype(np.float32)

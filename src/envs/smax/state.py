@@ -15,6 +15,7 @@ _SHAPES: dict[str, tuple[str, ...]] = {
     "unit_weapon_cooldowns": ("B", "N"),
     "prev_movement_actions": ("B", "N", "2"),
     "prev_attack_actions": ("B", "N"),
+    "prev_actions": ("B", "N"),
     "step": ("B",),
     "done": ("B",),
 }
@@ -28,6 +29,7 @@ _DTYPES: dict[str, type] = {
     "unit_weapon_cooldowns": np.float32,
     "prev_movement_actions": np.float32,
     "prev_attack_actions": np.int32,
+    "prev_actions": np.int32,
     "step": np.int32,
     "done": np.bool_,
 }
@@ -43,6 +45,8 @@ class SMAXState:
     unit_weapon_cooldowns: [B, N] float32 (seconds, never floored, can be very negative)
     prev_movement_actions: [B, N, 2] float32 (decoded movement vector of the last step)
     prev_attack_actions: [B, N] int32 (raw action index if the last action was an attack, else 0)
+    prev_actions: [B, N] int32 (the raw last action index, moves included; 0 after a reset: the
+        field of jaxmarl 0.0.2's state, which its observations read)
     step: [B] int32 (env steps taken)      done: [B] bool
 
     Treat a state as immutable: ``SMAXWorld.step`` returns fresh arrays except ``unit_teams``
@@ -57,6 +61,7 @@ class SMAXState:
     unit_weapon_cooldowns: np.ndarray
     prev_movement_actions: np.ndarray
     prev_attack_actions: np.ndarray
+    prev_actions: np.ndarray
     step: np.ndarray
     done: np.ndarray
 

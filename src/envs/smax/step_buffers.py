@@ -13,7 +13,8 @@ from envs.smax.world import SMAXWorld
 def state_fields(state: SMAXState) -> tuple[np.ndarray, ...]:
     """The fields of ``state`` in the order ``env_kernels.env_step_batch`` reads them."""
     return (state.unit_positions, state.unit_alive, state.unit_health, state.unit_weapon_cooldowns, state.unit_types,
-            state.unit_teams, state.prev_movement_actions, state.prev_attack_actions, state.step, state.done)
+            state.unit_teams, state.prev_movement_actions, state.prev_attack_actions, state.prev_actions, state.step,
+            state.done)
 
 
 @dataclass
@@ -39,7 +40,7 @@ class StepBuffers:
             unit_teams=empty((batch, n), np.float32), unit_health=empty((batch, n), np.float32),
             unit_types=empty((batch, n), np.uint8), unit_weapon_cooldowns=empty((batch, n), np.float32),
             prev_movement_actions=empty((batch, n, 2), np.float32), prev_attack_actions=empty((batch, n), np.int32),
-            step=empty(batch, np.int32), done=empty(batch, bool),
+            prev_actions=empty((batch, n), np.int32), step=empty(batch, np.int32), done=empty(batch, bool),
         )
         return cls(state, empty((batch, 2), np.float32), empty((batch, n, world.obs_dim), np.float32),
                    empty((batch, na, world.num_ally_actions), np.uint8),

@@ -1,4 +1,4 @@
-"""SMAXWorld: a pure, batched port of JaxMARL's two-team SMAX (jaxmarl 0.2.0 semantics).
+"""SMAXWorld: a pure, batched port of JaxMARL's two-team SMAX (jaxmarl 0.2.0 semantics, or 0.0.2's).
 
 The rules of a step live in the compiled kernels of ``envs.smax.world_kernels``; this class holds
 a world's constants, draws the random numbers (numpy) and checks its inputs.
@@ -17,6 +17,15 @@ from envs.smax.streams import RNG, uniform
 
 # Discrete action -> movement vector; 4 (stop) and every attack action stand still.
 _MOVES = np.asarray([[0.0, 1.0], [1.0, 0.0], [0.0, -1.0], [-1.0, 0.0]], dtype=np.float32)
+# the JaxMARL releases whose SMAX rules the port follows (docs/smax.md, "jaxmarl 0.0.2")
+JAXMARL_VERSIONS = ("0.2.0", "0.0.2")
+
+
+def check_jaxmarl_version(value: object) -> str:
+    """``value`` if it names a ported JaxMARL release; ValueError naming the key and the choices."""
+    if not isinstance(value, str) or value not in JAXMARL_VERSIONS:
+        raise ValueError(f"jaxmarl_version must be one of {list(JAXMARL_VERSIONS)}, got {value!r}")
+    return value
 
 
 class SMAXWorld:
@@ -24,7 +33,10 @@ class SMAXWorld:
 
     Keyword arguments mirror ``jaxmarl.environments.smax.SMAX`` (defaults of jaxmarl 0.2.0).
     ``observation_type`` must be ``"unit_list"`` and ``action_type`` ``"discrete"``: the conic
-    observation and the continuous action decoding are not ported.
+    observation and the continuous action decoding are not ported. ``jaxmarl_version="0.0.2"``
+    switches to the rules of jaxmarl 0.0.2 (the JaxMARL paper's release): raw 11-feature
+    observations, start centres fixed at (8, 16) and (24, 16), dead units that still move and
+    push (docs/smax.md, "jaxmarl 0.0.2").
 
     Actions are ``[B, N]`` ints, each unit in its own indexing: 0-3 move N/E/S/W, 4 stop,
     5 + k attack slot k (ally slot k = enemy k; enemy slot k = ally n_allies - 1 - k).
@@ -53,7 +65,11 @@ class SMAXWorld:
         unit_type_radiuses: np.ndarray | None = None,
         unit_type_health: np.ndarray | None = None,
         unit_type_weapon_cooldowns: np.ndarray | None = None,
+        jaxmarl_version: str = "0.2.0",
     ) -> None:
+        self.jaxmarl_version = check_jaxmarl_version(jaxmarl_version)
+        # jaxmarl 0.0.2: dead units carry out moves and push (world), raw observations (observer)
+        self.jaxmarl_002 = self.jaxmarl_version == "0.0.2"
         if observation_type != "unit_list":
             raise ValueError(f"observation_type {observation_type!r} is not ported; only 'unit_list'")
         if action_type != "discrete":
@@ -114,11 +130,11 @@ class SMAXWorld:
                                    self.won_battle_bonus], dtype=np.float32)
         # the world's constants in the order of world_kernels.step_batch's trailing arguments
         self.kernel_constants = (self.attack_targets, self._moves, self._type_table, self._params, self.num_allies,
-                                 self.max_steps, self.walls_cause_death, self.use_self_play_reward)
+                                 self.max_steps, self.walls_cause_death, self.use_self_play_reward, self.jaxmarl_002)
         self.observer = Observer(
             self.num_allies, self.num_enemies, self.unit_type_health, self.unit_type_sight_ranges,
             self.unit_type_weapon_cooldowns, self.map_width, self.map_height, self.see_enemy_actions,
-            self.unit_type_attack_ranges,
+            self.unit_type_attack_ranges, raw_features=self.jaxmarl_002,
         )
         self.obs_dim = self.observer.obs_dim
         self.state_dim = self.observer.state_dim
@@ -141,6 +157,7 @@ class SMAXWorld:
             unit_weapon_cooldowns=np.zeros((batch_size, self.num_units), dtype=np.float32),
             prev_movement_actions=np.zeros((batch_size, self.num_units, 2), dtype=np.float32),
             prev_attack_actions=np.zeros((batch_size, self.num_units), dtype=np.int32),
+            prev_actions=np.zeros((batch_size, self.num_units), dtype=np.int32),
             step=np.zeros(batch_size, dtype=np.int32),
             done=np.zeros(batch_size, dtype=bool),
         )
@@ -175,15 +192,15 @@ class SMAXWorld:
         """``step_unchecked`` with its cooldown draws ``jitter [B, substeps, N]`` (U[0, 1)) given."""
         # contiguous whatever the rng: one compiled signature per kernel
         jitter = np.ascontiguousarray(jitter, dtype=np.float32)
-        (positions, alive, health, cooldowns, moves, attacks, step, done, rewards) = wk.step_batch(
+        (positions, alive, health, cooldowns, moves, attacks, last_actions, step, done, rewards) = wk.step_batch(
             state.unit_positions, state.unit_alive, state.unit_health, state.unit_weapon_cooldowns,
-            state.unit_types, state.prev_movement_actions, state.prev_attack_actions, state.step, state.done,
-            actions, jitter, *self.kernel_constants,
+            state.unit_types, state.prev_movement_actions, state.prev_attack_actions, state.prev_actions, state.step,
+            state.done, actions, jitter, *self.kernel_constants,
         )
         next_state = SMAXState(
             unit_positions=positions, unit_alive=alive, unit_teams=state.unit_teams, unit_health=health,
             unit_types=state.unit_types, unit_weapon_cooldowns=cooldowns, prev_movement_actions=moves,
-            prev_attack_actions=attacks, step=step, done=done,
+            prev_attack_actions=attacks, prev_actions=last_actions, step=step, done=done,
         )
         return next_state, rewards, done.copy()
 

@@ -1,4 +1,8 @@
-"""Compiled SMAX world rules (jaxmarl 0.2.0): one env step of 8 substeps, and the push pass.
+"""Compiled SMAX world rules: one env step of 8 substeps, and the push pass.
+
+jaxmarl 0.2.0 by default; with ``dead_units_act`` (``jaxmarl_version="0.0.2"``) the rules of
+jaxmarl 0.0.2, from before JaxMARL commit d0c5a42: dead units keep carrying out their move and
+stop actions and take part in the push, and a unit that attacks keeps its position unclipped.
 
 Plain loops over the units of each env, in float32 like JaxMARL; sums over units (damage on a
 target, the push on a unit, the reward) run in float64 in increasing unit order, so a result
@@ -74,21 +78,22 @@ def push_batch(positions, alive, types, type_table):
 
 
 @kernel
-def step_batch(positions, alive, health, cooldowns, types, prev_moves, prev_attacks, step, done, actions,
-               jitter, attack_targets, moves, type_table, params, num_allies, max_steps,
-               walls_cause_death, self_play):
+def step_batch(positions, alive, health, cooldowns, types, prev_moves, prev_attacks, prev_actions, step, done,
+               actions, jitter, attack_targets, moves, type_table, params, num_allies, max_steps,
+               walls_cause_death, self_play, dead_units_act):
     """One env step of every env of the batch.
 
     positions [B, N, 2], health [B, N], cooldowns [B, N] float32; alive [B, N] bool; types
-    [B, N] uint8; prev_moves [B, N, 2] float32, prev_attacks [B, N] int32 (the last actions,
-    kept for envs already done); step [B] int32; done [B] bool; actions [B, N] int64 (valid, each unit's
-    own indexing); jitter [B, S, N] float32 U[0, 1) (one per unit and substep);
-    attack_targets [N, A] int64 (the unit each action attacks, the unit itself for non-attacks);
-    moves [A, 2] float32 (movement vector of each action).
+    [B, N] uint8; prev_moves [B, N, 2] float32, prev_attacks [B, N], prev_actions [B, N] int32
+    (the last actions, kept for envs already done); step [B] int32; done [B] bool; actions
+    [B, N] int64 (valid, each unit's own indexing); jitter [B, S, N] float32 U[0, 1) (one per
+    unit and substep); attack_targets [N, A] int64 (the unit each action attacks, the unit itself
+    for non-attacks); moves [A, 2] float32 (movement vector of each action); dead_units_act:
+    jaxmarl 0.0.2's rules for dead units (see the module doc).
 
     Returns fresh ``(positions, alive, health, cooldowns, prev_moves [B, N, 2] float32,
-    prev_attacks [B, N] int32, step, done, rewards [B, 2] float32)``. Envs already done come
-    back unchanged with reward 0.
+    prev_attacks [B, N] int32, prev_actions [B, N] int32, step, done, rewards [B, 2] float32)``.
+    Envs already done come back unchanged with reward 0.
     """
     batch, n = alive.shape
     out_pos = positions.copy()
@@ -97,6 +102,7 @@ def step_batch(positions, alive, health, cooldowns, types, prev_moves, prev_atta
     out_cooldown = cooldowns.copy()
     out_moves = prev_moves.copy()
     out_attacks = prev_attacks.copy()
+    out_actions = prev_actions.copy()
     out_step = step.copy()
     out_done = done.copy()
     rewards = np.zeros((batch, 2), dtype=np.float32)
@@ -104,52 +110,62 @@ def step_batch(positions, alive, health, cooldowns, types, prev_moves, prev_atta
     for b in range(batch):
         if not done[b]:
             out_done[b] = step_env(out_pos[b], out_alive[b], out_health[b], out_cooldown[b], types[b], out_moves[b],
-                                   out_attacks[b], health[b], step[b], actions[b], jitter[b], attack_targets,
-                                   moves, type_table, params, num_allies, max_steps, walls_cause_death, self_play,
-                                   rewards[b], scratch)
+                                   out_attacks[b], out_actions[b], health[b], step[b], actions[b], jitter[b],
+                                   attack_targets, moves, type_table, params, num_allies, max_steps,
+                                   walls_cause_death, self_play, dead_units_act, rewards[b], scratch)
             out_step[b] = step[b] + 1
-    return out_pos, out_alive, out_health, out_cooldown, out_moves, out_attacks, out_step, out_done, rewards
+    return (out_pos, out_alive, out_health, out_cooldown, out_moves, out_attacks, out_actions, out_step, out_done,
+            rewards)
 
 
 @kernel
 def step_scratch(n):
     """Work arrays of ``step_env`` for N units: (hits [N] float64, shift [N, 2] float64, target
-    [N] int64, radius [N] float32)."""
+    [N] int64, radius [N] float32, everyone [N] bool all True: the units that push when dead
+    units take part)."""
     return (np.empty(n, dtype=np.float64), np.empty((n, 2), dtype=np.float64), np.empty(n, dtype=np.int64),
-            np.empty(n, dtype=np.float32))
+            np.empty(n, dtype=np.float32), np.ones(n, dtype=np.bool_))
 
 
-@kernel
-def step_env(pos, alive, health, cooldown, types, prev_moves, prev_attacks, before, step, actions, jitter,
-             attack_targets, moves, type_table, params, num_allies, max_steps, walls_cause_death, self_play,
-             rewards, scratch):
+@kernel(inline=True)
+def step_env(pos, alive, health, cooldown, types, prev_moves, prev_attacks, prev_actions, before, step, actions,
+             jitter, attack_targets, moves, type_table, params, num_allies, max_steps, walls_cause_death,
+             self_play, dead_units_act, rewards, scratch):
     """One env step of one env that is not done, in place on its rows (pos [N, 2], alive,
-    health, cooldown, types, prev_moves [N, 2], prev_attacks [N], holding the state before the
-    step); before: [N] the health before the step; step: the step count before it; actions
-    [N]; jitter [S, N]; rewards: [2] written. Returns whether the env is done after it.
+    health, cooldown, types, prev_moves [N, 2], prev_attacks [N], prev_actions [N], holding the
+    state before the step); before: [N] the health before the step; step: the step count before
+    it; actions [N]; jitter [S, N]; rewards: [2] written. Returns whether the env is done after it.
     """
-    hits, shift, target, radius = scratch
+    hits, shift, target, radius, everyone = scratch
     for i in range(pos.shape[0]):
         action = actions[i]
         prev_moves[i, 0] = moves[action, 0]
         prev_moves[i, 1] = moves[action, 1]
         prev_attacks[i] = action if action >= N_MOVE_ACTIONS else 0
+        prev_actions[i] = action
         target[i] = attack_targets[i, action]
         radius[i] = type_table[types[i], RADIUS]
-    _substeps(pos, alive, health, cooldown, types, prev_moves, target, radius, jitter, type_table, params,
-              walls_cause_death, hits, shift)
+    if dead_units_act:  # the flag as a constant: each call inlines its own copy of the substep loops
+        _substeps(pos, alive, health, cooldown, types, prev_moves, target, radius, jitter, type_table, params,
+                  walls_cause_death, True, everyone, hits, shift)
+    else:
+        _substeps(pos, alive, health, cooldown, types, prev_moves, target, radius, jitter, type_table, params,
+                  walls_cause_death, False, everyone, hits, shift)
     allies_dead, enemies_dead = _reward(before, health, alive, types, type_table, params[BONUS], num_allies,
                                         self_play, rewards)
     return allies_dead or enemies_dead or step >= max_steps
 
 
-@kernel
+@kernel(inline=True)
 def _substeps(pos, alive, health, cooldown, types, move, target, radius, jitter, type_table, params,
-              walls_cause_death, hits, work):
+              walls_cause_death, dead_units_act, everyone, hits, work):
     """The world substeps of one env, in place: attacks, cooldowns, movement, walls, deaths, push.
 
     move: [N, 2] the decoded movement vector of each unit; target: [N] the attacked unit (the
-    unit itself for non-attacks); jitter: [S, N] the cooldown draws.
+    unit itself for non-attacks); jitter: [S, N] the cooldown draws. jaxmarl 0.2.0: alive units
+    move, every position is clipped to the map, alive units push. ``dead_units_act`` (0.0.2):
+    every unit that moves or stops (dead or alive) moves and is clipped, an attacker keeps its
+    position as it is, and every unit pushes (``everyone`` [N] all True).
     """
     n = pos.shape[0]
     dt, three_dt = params[DT], params[THREE_DT]
@@ -175,17 +191,26 @@ def _substeps(pos, alive, health, cooldown, types, move, target, radius, jitter,
         for i in range(n):
             if hits[i] != 0.0:
                 health[i] = max(health[i] - np.float32(hits[i]), _ZERO)
-            if alive[i]:
-                speed = type_table[types[i], SPEED]
-                pos[i, 0] += move[i, 0] * speed
-                pos[i, 1] += move[i, 1] * speed
-            pos[i, 0] = min(max(pos[i, 0], _ZERO), width)
-            pos[i, 1] = min(max(pos[i, 1], _ZERO), height)
+            if dead_units_act:
+                if target[i] == i:  # a move or stop, dead or alive; an attacker is not moved
+                    speed = type_table[types[i], SPEED]
+                    pos[i, 0] = min(max(pos[i, 0] + move[i, 0] * speed, _ZERO), width)
+                    pos[i, 1] = min(max(pos[i, 1] + move[i, 1] * speed, _ZERO), height)
+            else:
+                if alive[i]:
+                    speed = type_table[types[i], SPEED]
+                    pos[i, 0] += move[i, 0] * speed
+                    pos[i, 1] += move[i, 1] * speed
+                pos[i, 0] = min(max(pos[i, 0], _ZERO), width)
+                pos[i, 1] = min(max(pos[i, 1], _ZERO), height)
             if walls_cause_death and (pos[i, 0] <= _ZERO or pos[i, 0] >= width
                                       or pos[i, 1] <= _ZERO or pos[i, 1] >= height):
                 health[i] = _ZERO
             alive[i] = health[i] > _ZERO
-        push_units(pos, alive, radius, work)
+        if dead_units_act:
+            push_units(pos, everyone, radius, work)
+        else:
+            push_units(pos, alive, radius, work)
 
 
 @kernel

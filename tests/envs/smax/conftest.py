@@ -21,7 +21,7 @@ def vectors() -> dict:
 
 
 def build_state(world: SMAXWorld, positions, health=None, alive=None, types=None, cooldowns=None,
-                prev_moves=None, prev_attacks=None, step: int = 0) -> SMAXState:
+                prev_moves=None, prev_attacks=None, step: int = 0, prev_actions=None) -> SMAXState:
     """A one-env state (B = 1) from per-unit lists; omitted fields take reset-like defaults."""
     n = world.num_units
     types = np.zeros(n, dtype=np.uint8) if types is None else np.asarray(types, dtype=np.uint8)
@@ -39,6 +39,8 @@ def build_state(world: SMAXWorld, positions, health=None, alive=None, types=None
         else np.asarray(prev_moves, np.float32).reshape(1, n, 2),
         prev_attack_actions=np.zeros((1, n), np.int32) if prev_attacks is None
         else np.asarray(prev_attacks, np.int32).reshape(1, n),
+        prev_actions=np.zeros((1, n), np.int32) if prev_actions is None
+        else np.asarray(prev_actions, np.int32).reshape(1, n),
         step=np.asarray([step], dtype=np.int32),
         done=np.zeros(1, dtype=bool),
     )

@@ -3,6 +3,10 @@
 Vectorised over envs and units, written from the spec and not from the compiled kernels: all
 units at once, every substep in full. The float32 operations are the kernels' and every sum
 over units runs in float64 in increasing unit order (``np.cumsum``), so the two agree bit for bit.
+A world with ``jaxmarl_version="0.0.2"`` follows jaxmarl 0.0.2's rules, read from its
+``smax_env.py``: every unit whose action is a move or stop moves and is clipped (dead or alive),
+an attacker's position is left as it is, every pair pushes, and observations carry 11 raw
+features per other unit (docs/smax.md).
 """
 from __future__ import annotations
 
@@ -14,7 +18,8 @@ F32 = np.float32
 
 
 def reference_push(pos: np.ndarray, alive: np.ndarray, radius: np.ndarray) -> np.ndarray:
-    """One push pass: pos [B, N, 2], alive [B, N], radius [B, N] -> new positions."""
+    """One push pass: pos [B, N, 2], alive [B, N] (the units that push and are pushed),
+    radius [B, N] -> new positions."""
     delta = pos[:, :, None, :] - pos[:, None, :, :]  # p_i - p_j
     dist = np.sqrt(delta[..., 0] * delta[..., 0] + delta[..., 1] * delta[..., 1])
     reach = radius[:, :, None] + radius[:, None, :]
@@ -56,13 +61,19 @@ def reference_step(world: SMAXWorld, state: SMAXState, actions: np.ndarray,
             hits[envs, target[:, i]] += np.where(fires[:, i], damage[:, i], 0.0)
         health = np.where(hits != 0, np.maximum(health - hits.astype(F32), F32(0.0)), health)
         cooldown = np.where(fires, base_cooldown + (jitter[:, s] * three_dt - dt), cooldown - dt)
-        # movement of alive units, walls, deaths, push
-        pos = np.where(alive[..., None], pos + moves * speed[..., None], pos)
-        pos = np.minimum(np.maximum(pos, F32(0.0)), size)
+        if world.jaxmarl_002:
+            # 0.0.2: moves and stops of every unit, clipped; attackers stay where they are
+            moved = np.minimum(np.maximum(pos + moves * speed[..., None], F32(0.0)), size)
+            pos = np.where((actions < 5)[..., None], moved, pos)
+        else:
+            # movement of alive units, clipped
+            pos = np.where(alive[..., None], pos + moves * speed[..., None], pos)
+            pos = np.minimum(np.maximum(pos, F32(0.0)), size)
+        # walls, deaths, push
         if world.walls_cause_death:
             health = np.where(((pos <= 0) | (pos >= size)).any(axis=-1), F32(0.0), health)
         alive = health > 0
-        pos = reference_push(pos, alive, radius)
+        pos = reference_push(pos, np.ones_like(alive) if world.jaxmarl_002 else alive, radius)
 
     lost = ((health - state.unit_health) / max_health).astype(np.float64)
     allies_dead, enemies_dead = ~alive[:, :na].any(axis=1), ~alive[:, na:].any(axis=1)
@@ -78,14 +89,16 @@ def reference_step(world: SMAXWorld, state: SMAXState, actions: np.ndarray,
         rewards[:, 1] += np.where(enemy_won, bonus, F32(0.0))
     attacks = np.where(actions >= 5, actions, 0).astype(np.int32)
     nxt = SMAXState(pos, alive, state.unit_teams, health, state.unit_types, cooldown, moves, attacks,
-                    state.step + 1, allies_dead | enemies_dead | (state.step >= world.max_steps))
+                    actions.astype(np.int32), state.step + 1,
+                    allies_dead | enemies_dead | (state.step >= world.max_steps))
     nxt.restore(state.done, state)
     rewards[state.done] = 0.0
     return nxt, rewards
 
 
 def reference_obs(world: SMAXWorld, state: SMAXState) -> np.ndarray:
-    """unit_list observations ``[B, N, obs_dim]`` of every unit (spec section 5.1)."""
+    """unit_list observations ``[B, N, obs_dim]`` of every unit (spec section 5.1; 11 raw
+    features per other unit for ``jaxmarl_version="0.0.2"``)."""
     types, pos, alive = state.unit_types, state.unit_positions, state.unit_alive
     batch, n = alive.shape
     one = F32(1.0)
@@ -102,13 +115,20 @@ def reference_obs(world: SMAXWorld, state: SMAXState) -> np.ndarray:
     hidden = ~world.see_enemy_actions & (world.team[slots] != world.team[:, None])
     inv_last_action = (1.0 / (world.num_actions_per_unit - 1)).astype(F32)
 
-    seen = np.zeros((batch, n, n - 1, 13), dtype=F32)
+    if world.jaxmarl_002:
+        seen = np.zeros((batch, n, n - 1, 11), dtype=F32)
+        seen[..., 3] = np.where(hidden, F32(0.0), state.prev_actions.astype(F32)[:, slots])
+        cooldown = state.unit_weapon_cooldowns  # raw seconds, in the slots and the own features
+        seen[..., 4] = cooldown[:, slots]
+        seen[..., 5:] = one_hot[:, slots]
+    else:
+        seen = np.zeros((batch, n, n - 1, 13), dtype=F32)
+        seen[..., 3:5] = np.where(hidden[..., None], F32(0.0), state.prev_movement_actions[:, slots])
+        seen[..., 5] = np.where(hidden, F32(0.0), (state.prev_attack_actions.astype(F32) * inv_last_action)[:, slots])
+        seen[..., 6] = cooldown[:, slots]
+        seen[..., 7:] = one_hot[:, slots]
     seen[..., 0] = (state.unit_health * inv_health)[:, slots]
     seen[..., 1:3] = delta * (one / sight)[:, :, None, None]
-    seen[..., 3:5] = np.where(hidden[..., None], F32(0.0), state.prev_movement_actions[:, slots])
-    seen[..., 5] = np.where(hidden, F32(0.0), (state.prev_attack_actions.astype(F32) * inv_last_action)[:, slots])
-    seen[..., 6] = cooldown[:, slots]
-    seen[..., 7:] = one_hot[:, slots]
     seen *= visible[..., None]
     own = np.concatenate([(state.unit_health * inv_health)[..., None], pos / np.asarray(
         [world.map_width, world.map_height], dtype=F32), cooldown[..., None], one_hot], axis=-1) * alive[..., None]

@@ -8,7 +8,8 @@ from envs.smax.world_kernels import push_batch
 from smax_reference import reference_avail, reference_obs, reference_push, reference_step
 
 STATE_FIELDS = ("unit_positions", "unit_alive", "unit_health", "unit_weapon_cooldowns",
-                "prev_movement_actions", "prev_attack_actions", "step", "done")
+                "prev_movement_actions", "prev_attack_actions", "prev_actions", "step", "done")
+V002 = {"jaxmarl_version": "0.0.2"}
 
 
 def assert_states_equal(a: SMAXState, b: SMAXState) -> None:
@@ -35,6 +36,11 @@ def jitter_of(world: SMAXWorld, seed: int, batch: int) -> np.ndarray:
     ("3s_vs_5z", 4, {"see_enemy_actions": False}),
     ("smacv2_10_units", 8, {}),
     ("27m_vs_30m", 2, {"map_width": 20.0, "map_height": 20.0}),
+    ("3m", 8, V002),
+    ("2s3z", 8, V002),
+    ("3s_vs_5z", 4, {**V002, "see_enemy_actions": False}),
+    ("5m_vs_6m", 4, {**V002, "map_width": 20.0, "map_height": 24.0}),
+    ("smacv2_10_units", 8, V002),
 ])
 def test_compiled_core_equals_the_reference_bitwise(map_name, batch, kwargs):
     """Along a random rollout: each step, observation and avail mask equals the reference's."""
@@ -74,6 +80,37 @@ def test_hand_made_odd_states_follow_the_rules():
     assert_states_equal(nxt, expected)
     np.testing.assert_array_equal(rewards, expected_rewards)
     assert nxt.unit_alive[0, 1] and not nxt.unit_alive[1, 2]  # alive := health > 0 in every substep
+
+
+def test_jaxmarl_002_dead_units_move_push_and_attackers_stay_unclipped():
+    # 0.0.2: a dead unit that moves walks and pushes a living one; an attacker pushed outside the
+    # map keeps its position (and dies on the wall); every unit that moves or stops is clipped
+    world = SMAXWorld("3m", jaxmarl_version="0.0.2")
+    state = world.reset(np.random.default_rng(0), 1)
+    state.unit_positions[0] = [(10.0, 10.0), (10.3, 10.0), (-0.2, 20.0), (20.0, 20.0), (25.0, 5.0), (30.0, 30.0)]
+    state.unit_health[0, 0] = 0.0
+    state.unit_alive[0, 0] = False
+    actions = np.asarray([[1, 4, 5, 4, 3, 4]])  # dead ally 0 walks east into ally 1; ally 2 attacks
+    nxt, rewards, _ = world.step(state, actions, np.random.default_rng(1))
+    expected, expected_rewards = reference_step(world, state, actions, jitter_of(world, 1, 1))
+    assert_states_equal(nxt, expected)
+    np.testing.assert_array_equal(rewards, expected_rewards)
+    pos = nxt.unit_positions[0]
+    assert pos[0, 0] > 10.0 and pos[1, 0] > 10.3  # the dead unit moved and pushed
+    assert pos[2, 0] == np.float32(-0.2) and not nxt.unit_alive[0, 2]  # an attacker is not clipped
+    # the 0.2.0 rules on the same state: the dead unit stays and nobody is pushed by it
+    old = SMAXWorld("3m")
+    frozen, _, _ = old.step(state, actions, np.random.default_rng(1))
+    assert frozen.unit_positions[0, 0, 0] == 10.0 and frozen.unit_positions[0, 2, 0] == 0.0
+
+
+def test_jaxmarl_002_starts_at_the_32_by_32_centres():
+    # 0.0.2 hard-codes (8, 16) and (24, 16); 0.2.0 uses (W/4, H/2) and (3W/4, H/2)
+    for version, centres in (("0.0.2", [(8, 16), (24, 16)]), ("0.2.0", [(5, 12), (15, 12)])):
+        world = SMAXWorld("3m", map_width=20.0, map_height=24.0, jaxmarl_version=version)
+        pos = world.reset(np.random.default_rng(0), 64).unit_positions
+        np.testing.assert_allclose(pos[:, :3].mean(axis=(0, 1)), centres[0], atol=0.4)
+        np.testing.assert_allclose(pos[:, 3:].mean(axis=(0, 1)), centres[1], atol=0.4)
 
 
 def test_the_push_skips_no_overlapping_pair():

@@ -154,6 +154,23 @@ def test_dead_agents_may_only_stop_and_see_zeros():
     assert not env.get_obs()[dead].any()
 
 
+@pytest.mark.parametrize("bad", ["0.1.0", "0.0.3", 0.2, None, "v0.0.2"])
+def test_a_bad_jaxmarl_version_names_the_key_and_the_choices(bad):
+    with pytest.raises(ValueError, match=rf"jaxmarl_version must be one of \['0.2.0', '0.0.2'\], got {bad!r}"):
+        SMAXEnv(batch_size=1, jaxmarl_version=bad)
+    with pytest.raises(ValueError, match="jaxmarl_version must be one of"):
+        REGISTRY["smax"](batch_size=1, map_name="3m", jaxmarl_version=bad)
+
+
+def test_jaxmarl_002_env_info():
+    env = SMAXEnv(batch_size=2, map_name="3m", jaxmarl_version="0.0.2")
+    info = env.get_env_info()
+    assert (info["obs_shape"], info["state_shape"], info["n_actions"]) == (65, 72, 8)
+    assert "obs_bound" not in info  # raw last actions and cooldowns: no bound for uint8 storage
+    assert env.get_obs().shape == (2, 3, 65)
+    assert "obs_bound" in SMAXEnv(batch_size=1).get_env_info()
+
+
 def test_unknown_env_arg_names_the_key_and_valid_keys():
     with pytest.raises(TypeError, match=r"unknown env_args \['num_agents_per_team'\].*map_name.*max_steps"):
         SMAXEnv(batch_size=1, num_agents_per_team=3)
@@ -161,22 +178,50 @@ def test_unknown_env_arg_names_the_key_and_valid_keys():
         SMAXEnv(batch_size=1, map_name="corridor")
 
 
-def test_seeded_episodes_reproduce_and_do_not_depend_on_the_batch():
-    big = SMAXEnv(batch_size=6)
-    small = SMAXEnv(batch_size=2)
+@pytest.mark.parametrize("version", ["0.2.0", "0.0.2"])
+def test_seeded_episodes_reproduce_and_do_not_depend_on_the_batch(version):
+    big = SMAXEnv(batch_size=6, jaxmarl_version=version)
+    small = SMAXEnv(batch_size=2, jaxmarl_version=version)
     big.reset(9)
     small.reset(9)
     for _ in range(10):
         big.step(stop_actions(big))
         small.step(stop_actions(small))
     np.testing.assert_allclose(big.get_state()[:2], small.get_state(), atol=1e-6)
-    again = SMAXEnv(batch_size=6)
+    again = SMAXEnv(batch_size=6, jaxmarl_version=version)
     again.reset(9)
     for _ in range(10):
         again.step(stop_actions(again))
     np.testing.assert_array_equal(big.get_state(), again.get_state())
     again.reset(10)
-    assert not np.array_equal(again.get_state(), SMAXEnv(batch_size=6).get_state())
+    assert not np.array_equal(again.get_state(), SMAXEnv(batch_size=6, jaxmarl_version=version).get_state())
+
+
+@pytest.mark.parametrize("map_name", ["3m", "2s3z"])
+def test_jaxmarl_002_episodes_are_bit_for_bit_reproducible(map_name):
+    """Whole heuristic-ally episodes, deaths and dead enemies walking included: the same seed
+    gives the same bits of every obs, state, avail mask and reward."""
+    def play() -> tuple[list[np.ndarray], SMAXEnv]:
+        env = SMAXEnv(batch_size=8, map_name=map_name, jaxmarl_version="0.0.2")
+        allies = HeuristicPolicy(env.world, team=0)
+        ps = allies.initial_state(8)
+        env.reset(4)
+        rng = np.random.default_rng(0)
+        out, ended = [], np.zeros(8, dtype=bool)
+        while not ended.all():
+            out += [env.get_obs(), env.get_state(), env.get_avail_actions()]
+            actions, ps = allies(env.get_obs(), ps, rng)
+            avail = env.get_avail_actions()
+            actions = np.where(np.take_along_axis(avail, actions[..., None], -1)[..., 0] == 1, actions, STOP)
+            reward, terminated, _ = env.step(actions)
+            out.append(reward)
+            ended |= terminated
+        return out, env
+
+    first, env = play()
+    second, _ = play()
+    assert len(first) == len(second) and all(np.array_equal(a, b) for a, b in zip(first, second))
+    assert not env.get_state_snapshot().unit_alive.all()
 
 
 def test_render_returns_an_rgb_frame():
@@ -238,11 +283,12 @@ def test_bad_action_values_are_reported_as_given(value, shown):
         env.step(actions)
 
 
-def test_env_step_equals_the_world_and_heuristic_stepped_apart():
+@pytest.mark.parametrize("version", ["0.2.0", "0.0.2"])
+def test_env_step_equals_the_world_and_heuristic_stepped_apart(version):
     # SMAXEnv draws the heuristic's and the world's uniforms in one block: the same values
     from envs.smax.streams import EnvStreams
 
-    env = SMAXEnv(batch_size=4, map_name="3m")
+    env = SMAXEnv(batch_size=4, map_name="3m", jaxmarl_version=version)
     env.reset(5)
     world, policy = env.world, HeuristicPolicy(env.world, team=1)
     streams = EnvStreams.from_seed(5, 4)
@@ -256,5 +302,6 @@ def test_env_step_equals_the_world_and_heuristic_stepped_apart():
         allies = np.where(state.done[:, None], STOP, allies)
         state, _, _ = world.step(state, np.concatenate([allies, enemies], axis=1), streams)
         snapshot = env.get_state_snapshot()
-        for name in ("unit_positions", "unit_health", "unit_weapon_cooldowns", "unit_alive", "done"):
+        for name in ("unit_positions", "unit_health", "unit_weapon_cooldowns", "unit_alive", "prev_actions", "done"):
             np.testing.assert_array_equal(getattr(snapshot, name), getattr(state, name), err_msg=name)
+        np.testing.assert_array_equal(env.get_obs(), world.get_obs(state, team=0))

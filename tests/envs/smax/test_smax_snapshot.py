@@ -31,8 +31,13 @@ def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
     return a.shape == b.shape and a.dtype == b.dtype == np.float32 and np.array_equal(a.view(np.uint32), b.view(np.uint32))
 
 
+V002 = {"jaxmarl_version": "0.0.2"}
+
+
 @pytest.mark.parametrize("map_name,env_args", [(name, {}) for name in SCENARIOS] + [
-    ("3s5z", {"see_enemy_actions": False}), ("27m_vs_30m", {"map_width": 20.0, "map_height": 20.0})])
+    ("3s5z", {"see_enemy_actions": False}), ("27m_vs_30m", {"map_width": 20.0, "map_height": 20.0}),
+    ("3m", V002), ("2s3z", V002), ("6h_vs_8z", V002), ("smacv2_10_units", V002),
+    ("3s5z", {**V002, "see_enemy_actions": False})])
 def test_rebuilt_obs_and_state_are_the_envs(map_name, env_args):
     env = SMAXEnv(batch_size=8, map_name=map_name, **env_args)
     rebuilder = env.get_env_info()["unit_snapshot"]
@@ -52,3 +57,27 @@ def test_a_slot_without_a_snapshot_rebuilds_to_zeros():
     # the same all-dead snapshot marked as taken is a situation: its state holds teams and types
     zeros[TAKEN][:] = 1
     assert rebuilder.rebuild(zeros)["state"].any()
+
+
+def test_the_snapshot_stores_what_each_version_observes():
+    # 0.2.0 observes the decoded last move and attack, 0.0.2 the raw last action
+    fields = {v: set(SMAXEnv(batch_size=1, jaxmarl_version=v).get_env_info()["unit_snapshot"].fields)
+              for v in ("0.2.0", "0.0.2")}
+    assert fields["0.2.0"] - fields["0.0.2"] == {"prev_movement_actions", "prev_attack_actions"}
+    assert fields["0.0.2"] - fields["0.2.0"] == {"prev_actions"}
+
+
+@pytest.mark.slow
+def test_a_jaxmarl_002_units_run_resumes_bit_for_bit(tmp_path):
+    """A QMIX run on 0.0.2's 3m that stores unit snapshots, checkpointed and resumed: every metric
+    after the checkpoint equals the straight run's (as tests/components/test_unit_snapshot_replay.py
+    checks for 0.2.0)."""
+    from main import main
+    from test_lifecycle import assert_resume_is_bit_for_bit
+
+    args = ["--config=qmix", "--env-config=smax_3m", "with", "env_args.jaxmarl_version=0.0.2",
+            "buffer_obs_dtype=units", "test_interval=200", "test_nepisode=4", "batch_size_run=4", "train_every=50",
+            "batch_size=4", "buffer_size=40", "log_interval=200", "runner_log_interval=100",
+            "learner_log_interval=1", "rnn_hidden_dim=16", "mixing_embed_dim=8", "hypernet_embed=16",
+            "chunk_length=16", "use_tensorboard=False", "keep_checkpoints=0", "seed=7", "save_model_interval=300"]
+    assert_resume_is_bit_for_bit(main, args, tmp_path)

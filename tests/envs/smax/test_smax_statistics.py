@@ -12,38 +12,17 @@ We run 2048 episodes with a fixed seed; the tolerances are about 3.5 standard er
 """
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
-from envs.smax.heuristic_enemy import HeuristicPolicy
 from envs.smax.smax_env import SMAXEnv
+from smax_rollouts import play_out
 
 EPISODES = 2048
-STOP = 4
 
 
 def rollout(ally_policy: str, seed: int):
     """(won [E], unscaled return [E], length [E]) of EPISODES 3m episodes."""
-    env = SMAXEnv(batch_size=EPISODES, reward_scale=1.0)
-    env.reset(seed)
-    rng = np.random.default_rng(seed + 1)
-    allies = HeuristicPolicy(env.world, team=0)
-    ps = allies.initial_state(EPISODES)
-    returns = np.zeros(EPISODES)
-    lengths = np.zeros(EPISODES, dtype=int)
-    ended = np.zeros(EPISODES, dtype=bool)
-    while not ended.all():
-        avail = env.get_avail_actions()
-        if ally_policy == "heuristic":
-            actions, ps = allies(env.get_obs(), ps, rng)
-            actions = np.where(np.take_along_axis(avail, actions[..., None], -1)[..., 0] == 1, actions, STOP)
-        else:
-            actions = (rng.random(avail.shape) * avail).argmax(-1)
-        reward, terminated, info = env.step(actions)
-        returns += reward
-        lengths += ~ended
-        ended |= terminated
-    return info["won"], returns, lengths
+    return play_out(SMAXEnv(batch_size=EPISODES, reward_scale=1.0), ally_policy, seed)
 
 
 @pytest.fixture(scope="module")
