@@ -3,12 +3,11 @@
 # (docs/reproduce.md, "Figures 4-7"):
 #   python src/sweep.py --grid-file=config/sweeps/figure6_7_2s3z.yaml --cpus-per-run=1 \
 #       --archive docs/results/figures4_7.json with local_results_path=DIR
-#   python src/sweep.py --grid-file=config/sweeps/figure6_7_2s3z.yaml --cpus-per-run=1 \
-#       --grid option_value_loss=q --grid beta_lambda=0.01 --archive docs/results/figures4_7.json with local_results_path=DIR
 # Figure 2's rows (config/sweeps/figure2.yaml) at the option study's 500k env steps and DIOMIX's
-# defaults (kappa 1.0, beta_lambda 0.01: the study's winner); the first greedy test episode of every
-# test phase is traced. The first command gives figure 6 (beta_lambda 0.01 against 0, advantage),
-# the second the Q_tot arm of figure 7 (its A_tot arm is figure 6's beta_lambda 0.01).
+# defaults otherwise (kappa 1.0: the study's winner); the first greedy test episode of every test
+# phase is traced. Figure 6 reads the option_value_loss=advantage cells (beta_lambda 0.01, the
+# default, against 0), figure 7 the beta_lambda=0.01 cells (advantage against q); the fourth cell
+# (beta_lambda 0 with q) completes the grid.
 algs: [diomix_quick]
 envs: [smax_2s3z]
 seeds: "0-2"
@@ -28,3 +27,4 @@ overrides:
   option_trace_episodes: 1
 grid:
   beta_lambda: [0.01, 0.0]
+  option_value_loss: [advantage, q]
