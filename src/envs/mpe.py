@@ -82,7 +82,9 @@ class _MPEBatchEnv(MultiAgentEnv):
 
     Two things a task may narrow after ``__init__``: ``_reward_names``, the PettingZoo agents
     whose rewards make the team reward (default: the learners), and, with ``_use_state_columns``,
-    the global state to the first columns of ``_state`` (default: all of them).
+    the global state to the first columns of ``_state`` (default: all of them). A task that
+    reports episode statistics (``info["episode_stats"]``) names in ``_stat_agents`` the agents
+    whose own rewards its ``_episode_stats`` reads (default: none, and no ``episode_stats``).
     """
 
     def __init__(
@@ -120,6 +122,7 @@ class _MPEBatchEnv(MultiAgentEnv):
         self._running = 0
         self._was_reset = False
         self._reward_names = list(self.agent_names)
+        self._stat_agents: list[str] = []
         self._state_view = self._state
 
     def _use_state_columns(self, n_columns: int) -> None:
@@ -130,6 +133,12 @@ class _MPEBatchEnv(MultiAgentEnv):
     def _scripted_actions(self) -> np.ndarray:
         """Actions of the scripted agents ``[B, M]`` for the coming step, from ``_state``."""
         return np.zeros((self.batch_size, 0), dtype=np.int64)
+
+    def _episode_stats(self, agent_rewards: np.ndarray) -> dict[str, np.ndarray]:
+        """``info["episode_stats"]`` of one step, ``{name: [B] float}``, from the own rewards
+        ``[B, K]`` float64 of the K ``_stat_agents`` in that step (0 for an env that had ended).
+        Only called when ``_stat_agents`` is not empty."""
+        return {}
 
     def _check_finite(self) -> None:
         # row . 0 is exactly 0 for a finite row and NaN as soon as one entry is inf or NaN: one
@@ -176,7 +185,8 @@ class _MPEBatchEnv(MultiAgentEnv):
         self._check_finite()
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
-        """actions [B, N] int -> (reward [B] float32, terminated [B] bool, {"truncated": [B] bool})."""
+        """actions [B, N] int -> (reward [B] float32, terminated [B] bool, info): info holds
+        ``"truncated"`` [B] bool, and ``"episode_stats"`` where the task has ``_stat_agents``."""
         self._require_reset()
         rows = self._validated_rows(actions)
         if self.scripted_names:
@@ -184,18 +194,27 @@ class _MPEBatchEnv(MultiAgentEnv):
         reward = np.zeros(self.batch_size, dtype=np.float32)
         names = self._all_names
         rewarded = self._reward_names
+        stat_agents = self._stat_agents
+        # The team reward sums only _reward_names; a statistic may need another agent's own
+        # reward (Tag's contacts: a predator's, under every team_reward), kept here per env.
+        agent_rewards = np.zeros((self.batch_size, len(stat_agents)))
         all_running = self._running == self.batch_size
         for b in range(self.batch_size) if all_running else np.flatnonzero(~self._ended).tolist():
             obs, rew, term, trunc, _ = self.envs[b].step(dict(zip(names, rows[b])))
             np.concatenate([obs[name] for name in names], out=self._rows[b])
             reward[b] = sum(rew[name] for name in rewarded)
+            if stat_agents:
+                agent_rewards[b] = [rew[name] for name in stat_agents]
             terminal = any(term.values())
             if terminal or any(trunc.values()):
                 self._ended[b] = True
                 self._truncated[b] = not terminal
                 self._running -= 1
         self._check_finite()
-        return reward, self._ended.copy(), {"truncated": self._truncated.copy()}
+        info = {"truncated": self._truncated.copy()}
+        if stat_agents:
+            info["episode_stats"] = self._episode_stats(agent_rewards)
+        return reward, self._ended.copy(), info
 
     def get_obs(self) -> np.ndarray:
         """Learners' observations ``[B, N, obs_shape]`` float32, in PettingZoo agent order."""

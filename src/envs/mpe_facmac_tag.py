@@ -38,6 +38,9 @@ TEAM_REWARDS = ("predators", "all_agents", "one_predator")
 # learners: the agents the batch hands to the learner. "all_agents" adds the prey as a 4th agent
 # whose action is taken and ignored, as JaxMARL's Q-learning baselines run SimpleFacmacMPE.
 LEARNERS = ("predators", "all_agents")
+# mpe2's simple_tag gives every predator this much, unshaped, for each (predator, prey) contact
+# of a step (``Scenario.adversary_reward``), whichever predator touches the prey.
+CONTACT_REWARD = 10.0
 
 
 def integrate_velocity_first(world: ExtendedWorld, p_force: list[Any]) -> None:
@@ -188,6 +191,8 @@ class MPEFacmacTagEnv(_MPEBatchEnv):
     (JaxMARL's episodes are 26: ``max_cycles=26``); no ``won``. ``variant`` picks JaxMARL's or
     FACMAC's reading of the prey, the masks, the landmarks' start and the integration
     (``envs.mpe_facmac_prey``, ``integrate_velocity_first``); ``view_radius`` may be inf.
+    ``info["episode_stats"]["prey_contacts"]`` [B] float64: the step's predator-prey contacts,
+    the same count under every ``team_reward`` (``_episode_stats``).
     """
 
     def __init__(
@@ -223,7 +228,18 @@ class MPEFacmacTagEnv(_MPEBatchEnv):
         }[team_reward]
         if variant == "facmac":
             self._use_state_columns(N_PREDATORS * OBS_DIM)
+        self._stat_agents = self._all_names[:1]  # adversary_0, for _episode_stats
         self._prey_noop = np.zeros((self.batch_size, 1), dtype=np.int64)
+
+    def _episode_stats(self, agent_rewards: np.ndarray) -> dict[str, np.ndarray]:
+        """``{"prey_contacts": [B] float64}``: adversary_0's own reward ``agent_rewards[:, 0]``
+        over ``CONTACT_REWARD``, the step's number of (predator, prey) contacts.
+
+        Taken from one predator's reward, not the team reward, so that it is the same yardstick
+        under every ``team_reward`` (``all_agents``' team reward also holds the prey's boundary
+        penalty). The reward is an exact multiple of 10, so the division is exact.
+        """
+        return {"prey_contacts": agent_rewards[:, 0] / CONTACT_REWARD}
 
     def _scripted_actions(self) -> np.ndarray:
         """PettingZoo wants an action for the prey too; its world callback overrides it."""

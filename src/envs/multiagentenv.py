@@ -79,8 +79,13 @@ class MultiAgentEnv(ABC):
         ``terminated`` is True on the step an episode ends for any reason (a true terminal or
         the time limit); ``info["truncated"] [B] bool`` marks the subset that ended by the time
         limit only (not a terminal for bootstrapping); ``info["won"] [B] bool`` where the task
-        has a notion of winning. An episode that has ended stays ended until the next
-        ``reset``: its reward is 0, its actions are ignored and not validated.
+        has a notion of winning; ``info["episode_stats"]`` ``{name: [B] float}`` where the task
+        reports statistics beyond the reward (e.g. Tag's ``prey_contacts``): each entry is the
+        step's increment, which the runner sums over each episode's steps like the return and
+        logs as ``test_<name>_mean`` (test) and ``<name>_mean`` (train); an env reports the same
+        names on every step, or none (never ``return``, ``ep_length`` or ``won``, the runner's
+        own). An episode that has ended stays ended until the next ``reset``: its reward is 0
+        (its stat increments too), its actions are ignored and not validated.
       - ``get_obs() [B, N, obs_shape] float32``, ``get_state() [B, state_shape] float32``,
         ``get_avail_actions() [B, N, A] uint8`` describe the current (post-step) situation.
       - ``get_env_info()`` holds ``n_agents, n_actions, obs_shape, state_shape,

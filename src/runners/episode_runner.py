@@ -11,6 +11,9 @@ from components.episode_buffer import EpisodeBatch
 from envs import REGISTRY as env_registry
 from envs.multiagentenv import MultiAgentEnv
 
+# The runner's own keys of ``train_stats``; every other key is an env's ``episode_stats`` entry.
+RUNNER_STATS = ("return", "ep_length", "won")
+
 
 class EpisodeRunner:
     """Runs ``batch_size_run`` training envs (and a ``test_nepisode``-wide greedy test env).
@@ -19,6 +22,8 @@ class EpisodeRunner:
     for all envs and agents, until every episode has ended; it returns an EpisodeBatch
     ``[B, episode_limit + 1]`` whose ``filled`` marks each env's transitions. ``t_env`` counts
     env transitions of training episodes. Reset seeds come from a generator seeded by ``seed``.
+    An env's ``info["episode_stats"]`` entries are summed per episode like the returns and
+    logged as ``test_<name>_mean`` / ``<name>_mean`` (``MultiAgentEnv``).
     """
 
     def __init__(self, args: SimpleNamespace, logger):
@@ -32,7 +37,7 @@ class EpisodeRunner:
         self.rng = {False: np.random.default_rng(train_seq), True: np.random.default_rng(test_seq)}
         self.t_env = 0
         self.episode = 0
-        self.train_stats: dict[str, list[float]] = {"return": [], "ep_length": [], "won": []}
+        self.train_stats: dict[str, list[float]] = {key: [] for key in RUNNER_STATS}
         self.log_train_stats_t = -args.runner_log_interval - 1
         self.mac = None
 
@@ -67,6 +72,7 @@ class EpisodeRunner:
         returns = np.zeros(n_envs)
         lengths = np.zeros(n_envs, dtype=np.int64)
         won = np.zeros(n_envs, dtype=bool)
+        episode_stats: dict[str, np.ndarray] = {}  # name -> per-env sum [n_envs]
         t = 0
         while True:
             obs, state = env.get_obs(), env.get_state()
@@ -92,27 +98,46 @@ class EpisodeRunner:
             lengths += active
             if "won" in info:
                 won |= active & info["won"]
+            for name, increment in info.get("episode_stats", {}).items():
+                total = episode_stats.get(name)
+                if total is None:
+                    total = episode_stats[name] = np.zeros(n_envs)
+                # only the steps each env took: an ended env's entry is not trusted to be 0
+                total += np.where(active, increment, 0.0)
             if not test_mode:
                 self.t_env += int(active.sum())
             active &= ~terminated
             t += 1
-        self._log(returns, lengths, won if "won" in info else None, test_mode)
+        self._log(returns, lengths, won if "won" in info else None, episode_stats, test_mode)
         if not test_mode:
             self.episode += n_envs
         return batch
 
-    def _log(self, returns: np.ndarray, lengths: np.ndarray, won: np.ndarray | None, test_mode: bool) -> None:
+    def _log(self, returns: np.ndarray, lengths: np.ndarray, won: np.ndarray | None,
+             episode_stats: dict[str, np.ndarray], test_mode: bool) -> None:
+        """Log one call's episodes: ``returns``, ``lengths``, ``won`` (or None) and each
+        ``episode_stats`` entry are ``[n_envs]`` per-episode values. Test mode logs them at once;
+        training extends ``train_stats`` and logs their means every ``runner_log_interval``."""
+        clash = set(episode_stats) & set(RUNNER_STATS)
+        if clash:
+            raise ValueError(f"episode_stats names {sorted(clash)} clash with the runner's own stats "
+                             f"{list(RUNNER_STATS)}")
         if test_mode:
             self.logger.log_stat("test_return_mean", returns.mean(), self.t_env)
             self.logger.log_stat("test_return_std", returns.std(), self.t_env)
             self.logger.log_stat("test_ep_length_mean", lengths.mean(), self.t_env)
             if won is not None:
                 self.logger.log_stat("test_won_mean", won.mean(), self.t_env)
+            for name, totals in episode_stats.items():
+                self.logger.log_stat(f"test_{name}_mean", totals.mean(), self.t_env)
             return
         self.train_stats["return"].extend(returns.tolist())
         self.train_stats["ep_length"].extend(lengths.tolist())
         if won is not None:
             self.train_stats["won"].extend(won.tolist())
+        for name, totals in episode_stats.items():
+            # setdefault: a checkpoint from before the env reported it has no such key
+            self.train_stats.setdefault(name, []).extend(totals.tolist())
         if self.t_env - self.log_train_stats_t >= self.args.runner_log_interval:
             stats = self.train_stats
             self.logger.log_stat("return_mean", np.mean(stats["return"]), self.t_env)
@@ -120,6 +145,11 @@ class EpisodeRunner:
             self.logger.log_stat("ep_length_mean", np.mean(stats["ep_length"]), self.t_env)
             if stats["won"]:
                 self.logger.log_stat("won_mean", np.mean(stats["won"]), self.t_env)
+            for name, values in stats.items():
+                # A mean over only part of the interval's episodes (the first interval resumed
+                # from a checkpoint without the stat) is not logged rather than mislabelled.
+                if name not in RUNNER_STATS and values and len(values) == len(stats["return"]):
+                    self.logger.log_stat(f"{name}_mean", np.mean(values), self.t_env)
             self.logger.log_stat("epsilon", self.mac.action_selector.epsilon, self.t_env)
             self.train_stats = {key: [] for key in stats}
             self.log_train_stats_t = self.t_env

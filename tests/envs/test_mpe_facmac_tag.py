@@ -125,6 +125,63 @@ def test_team_reward_options_on_one_contact_at_the_boundary(team_reward, expecte
     np.testing.assert_allclose(reward, [expected], rtol=1e-6)
 
 
+def contacts_in_world(world) -> int:
+    """The (predator, prey) pairs of ``world`` closer than their radii's sum, counted directly."""
+    prey = world.agents[N_PREDATORS]
+    return sum(np.linalg.norm(p.state.p_pos - prey.state.p_pos) < p.size + prey.size
+               for p in world.agents[:N_PREDATORS])
+
+
+def chase(env, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One episode of chasers in ``env``: (reward [T, B], prey_contacts [T, B], the direct count
+    of contacts in each world after each step [T, B])."""
+    env.reset(seed=seed)
+    worlds = [e.unwrapped.world for e in env.envs]
+    rewards, contacts, counted = [], [], []
+    for _ in range(T):
+        reward, _, info = env.step(chaser_actions(worlds))
+        assert set(info["episode_stats"]) == {"prey_contacts"}
+        rewards.append(reward)
+        contacts.append(info["episode_stats"]["prey_contacts"])
+        counted.append([contacts_in_world(w) for w in worlds])
+    return np.array(rewards), np.array(contacts), np.array(counted)
+
+
+@pytest.mark.parametrize("variant", ["jaxmarl", "facmac"])
+def test_prey_contacts_count_the_contacts_and_are_the_same_under_every_team_reward(variant):
+    """The shared yardstick: prey_contacts of a step is the number of predators touching the prey
+    after it, the same under every team_reward, and rebuilds the returns of the two team rewards
+    that are pure contact counts (30 and 10 per contact)."""
+    runs = {tr: chase(MPEFacmacTagEnv(batch_size=8, variant=variant, team_reward=tr), seed=3)
+            for tr in ("predators", "one_predator", "all_agents")}
+    rewards, contacts, counted = runs["predators"]
+    np.testing.assert_array_equal(contacts, counted)
+    assert contacts.max() >= 2 and (contacts == 0).any()  # steps with no, one and several contacts
+    for _, other_contacts, _ in runs.values():
+        np.testing.assert_array_equal(other_contacts, contacts)
+    per_episode = contacts.sum(axis=0)
+    np.testing.assert_array_equal(per_episode * 30, rewards.astype(np.float64).sum(axis=0))
+    np.testing.assert_array_equal(per_episode * 10, runs["one_predator"][0].astype(np.float64).sum(axis=0))
+    # all_agents' return is no multiple of it: the prey's boundary penalty is in it.
+    assert not np.array_equal(per_episode * 20, runs["all_agents"][0].astype(np.float64).sum(axis=0))
+
+
+def test_prey_contacts_of_an_ended_episode_are_zero():
+    env, _ = reset_and_place("jaxmarl", [(0.1, 0.0), (0.0, -0.12), (0.0, 0.13)], (0.0, 0.0), max_cycles=1)
+    info = env.step(np.zeros((1, 3), dtype=np.int64))[2]
+    assert info["episode_stats"]["prey_contacts"].tolist() == [2.0]
+    info = env.step(np.zeros((1, 3), dtype=np.int64))[2]  # ended: still touching, counts nothing
+    assert info["episode_stats"]["prey_contacts"].tolist() == [0.0]
+
+
+@pytest.mark.parametrize(("name", "env_args"), [("mpe_spread", {}), ("mpe_tag_flee", {}), ("smax", {"map_name": "3m"})])
+def test_the_other_envs_report_no_episode_stats(name, env_args):
+    env = REGISTRY[name](batch_size=2, **env_args)
+    env.reset(seed=0)
+    actions = np.argmax(env.get_avail_actions(), axis=-1)
+    assert "episode_stats" not in env.step(actions)[2]
+
+
 def test_learners_all_agents_hand_the_prey_to_the_learner_and_ignore_its_action():
     runs = []
     for prey_move in (0, 1, 4):
@@ -323,6 +380,15 @@ CHASER = {
 }
 
 
+def chaser_actions(worlds) -> np.ndarray:
+    """[B, 3]: each predator of each world moves along the larger axis of its offset to the prey
+    (true positions)."""
+    pos = np.array([[a.state.p_pos for a in w.agents] for w in worlds])
+    offsets = pos[:, N_PREDATORS:N_PREDATORS + 1] - pos[:, :N_PREDATORS]
+    along_x = np.abs(offsets[..., 0]) >= np.abs(offsets[..., 1])
+    return np.where(along_x, np.where(offsets[..., 0] > 0, 2, 1), np.where(offsets[..., 1] > 0, 4, 3))
+
+
 @pytest.mark.parametrize("variant", ["jaxmarl", "facmac"])
 def test_chaser_statistics_match_the_source(variant):
     """200 episodes of each variant against its source's vendored numbers, within 4 combined SE
@@ -335,12 +401,7 @@ def test_chaser_statistics_match_the_source(variant):
         env.reset(seed=100 + batch)
         obs, ret, captured, speed = [env.get_obs()], 0.0, False, 0.0
         for _ in range(T):
-            pos = np.array([[a.state.p_pos for a in w.agents] for w in worlds])
-            offsets = pos[:, N_PREDATORS:N_PREDATORS + 1] - pos[:, :N_PREDATORS]
-            # Each predator moves along the larger axis of its offset to the prey (true positions).
-            along_x = np.abs(offsets[..., 0]) >= np.abs(offsets[..., 1])
-            actions = np.where(along_x, np.where(offsets[..., 0] > 0, 2, 1), np.where(offsets[..., 1] > 0, 4, 3))
-            reward = env.step(actions)[0]
+            reward = env.step(chaser_actions(worlds))[0]
             ret, captured = ret + reward, captured | (reward > 0)
             speed = speed + np.array([np.linalg.norm(w.agents[N_PREDATORS].state.p_vel) for w in worlds]) / T
             obs.append(env.get_obs())
