@@ -90,7 +90,7 @@ def summarise(reward: np.ndarray, prey_vel: np.ndarray, obs: np.ndarray) -> dict
 
 def run_ours(variant: str, policy: str, episodes: int, seed: int, batch_size: int = 100) -> dict[str, np.ndarray]:
     """Raw arrays of ``episodes`` episodes of our env (see ``summarise`` for the shapes)."""
-    from envs.mpe_facmac_tag import N_PREDATORS, MPEFacmacTagEnv
+    from envs.mpe.facmac_tag import N_PREDATORS, MPEFacmacTagEnv
 
     env = MPEFacmacTagEnv(batch_size=batch_size, variant=variant)
     rng = np.random.default_rng(seed)
@@ -224,8 +224,8 @@ class _Replayed:
 
 def prey_forces(pos: np.ndarray, lengths: np.ndarray, turns: np.ndarray) -> np.ndarray:
     """Our jaxmarl-variant prey force on the same states and uniforms as JaxMARL's -> [S, 2]."""
-    from envs.mpe_facmac_prey import prey_force
-    from envs.mpe_facmac_tag import N_PREDATORS, FacmacTagScenario
+    from envs.mpe.facmac_prey import prey_force
+    from envs.mpe.facmac_tag import N_PREDATORS, FacmacTagScenario
 
     world = FacmacTagScenario("jaxmarl", 1.5).make_world()
     prey, predators = world.agents[N_PREDATORS], world.agents[:N_PREDATORS]
@@ -242,7 +242,7 @@ def replay(pos: np.ndarray, vel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     pos, vel [E, T + 1, 6, 2] -> (obs [E, T + 1, 3, 16], reward [E, T]), the reward of the
     states after each step. Checks layout, masks and reward exactly, free of any randomness.
     """
-    from envs.mpe_facmac_tag import N_PREDATORS, FacmacTagScenario
+    from envs.mpe.facmac_tag import N_PREDATORS, FacmacTagScenario
 
     scenario = FacmacTagScenario("jaxmarl", 1.5)
     world = scenario.make_world()

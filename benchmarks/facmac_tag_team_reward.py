@@ -18,7 +18,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 from compare_facmac_tag import chaser_moves  # noqa: E402
-from envs.mpe_facmac_tag import N_PREDATORS, MPEFacmacTagEnv  # noqa: E402
+from envs.mpe.facmac_tag import N_PREDATORS, MPEFacmacTagEnv  # noqa: E402
 
 
 def returns(team_reward: str, policy: str, steps: int, episodes: int, seed: int, variant: str,

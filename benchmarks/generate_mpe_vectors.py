@@ -1,4 +1,4 @@
-"""Reference vectors of the MPE tasks from their sources' own code -> tests/envs/data/*.json.
+"""Reference vectors of the MPE tasks from their sources' own code -> tests/envs/mpe/data/*.json.
 
 Three sources, each run by this file in its own interpreter (``--side``) and handed back as JSON:
 
@@ -39,7 +39,7 @@ prey's uniforms are recorded too, to test the prey policy itself.
         --fork-src /tmp/fork_jaxmarl --facmac-src /tmp/facmac_src
 
 It writes ``mpe_facmac_tag_jaxmarl.json`` (from the fork), ``mpe_facmac_tag_facmac.json`` and
-``mpe_spread_jaxmarl.json`` (from 0.2.0) under ``--out-dir`` (default ``tests/envs/data``) and
+``mpe_spread_jaxmarl.json`` (from 0.2.0) under ``--out-dir`` (default ``tests/envs/mpe/data``) and
 prints how far the fork and 0.2.0 are apart on the same inputs.
 """
 from __future__ import annotations
@@ -339,7 +339,7 @@ def main() -> int:
     parser.add_argument("--fork-src", help="checkout of corentinartaud/jaxmarl at simple_facmac_discrete")
     parser.add_argument("--facmac-src", help="checkout of oxwhirl/facmac")
     parser.add_argument("--facmac-python", default=sys.executable, help="python with numpy for FACMAC's side")
-    parser.add_argument("--out-dir", default=str(ROOT / "tests" / "envs" / "data"))
+    parser.add_argument("--out-dir", default=str(ROOT / "tests" / "envs" / "mpe" / "data"))
     parser.add_argument("--side", choices=["fork", "jaxmarl", "facmac"], help="internal: run one source")
     parser.add_argument("--out", help="internal: where a side writes its JSON")
     args = parser.parse_args()

@@ -28,7 +28,7 @@ def _mpe_tag_flee(**kwargs) -> MultiAgentEnv:
 
 
 def _mpe_facmac_tag(**kwargs) -> MultiAgentEnv:
-    from envs.mpe_facmac_tag import MPEFacmacTagEnv
+    from envs.mpe import MPEFacmacTagEnv
 
     return MPEFacmacTagEnv(**kwargs)
 

@@ -11,7 +11,7 @@ replaces the ``.../<t_env>`` directory); an untrained run's token is ``untrained
 and its t_env 0. Each GIF holds ``length + 1`` frames: the situation after the reset and after
 each step. A caption band on top names episode, step and return so far; ``--show-options`` adds
 the option each agent executes at that step (the controller's ``executing_option_field``).
-Frames: SMAX by envs/smax/render.py, MPE by ``render(index)`` of envs/mpe.py (PettingZoo's
+Frames: SMAX by envs/smax/render.py, MPE by ``render(index)`` of envs/mpe/batch_env.py (PettingZoo's
 ``rgb_array`` picture plus agent numbers). See docs/replays.md.
 """
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """mpe_spread (mpe2's simple_spread_v3) against JaxMARL 0.2.0's SimpleSpreadMPE, from vectors of
-JaxMARL's own code (tests/envs/data/mpe_spread_jaxmarl.json, benchmarks/generate_mpe_vectors.py).
+JaxMARL's own code (tests/envs/mpe/data/mpe_spread_jaxmarl.json, benchmarks/generate_mpe_vectors.py).
 
 Each episode is replayed from JaxMARL's start with its moves: observations (layout), per-agent
 rewards (collisions, local ratio, landmark distances), the team reward (CTRolloutManager's sum)

@@ -13,7 +13,7 @@ REWARD_TOL = {"rtol": 1e-6, "atol": 1e-5}
 
 
 def load(name: str) -> dict:
-    """The vectors file ``tests/envs/data/<name>``."""
+    """The vectors file ``tests/envs/mpe/data/<name>``."""
     return json.loads((DATA / name).read_text())
 
 

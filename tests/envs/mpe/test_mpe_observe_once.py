@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from envs.mpe import MPESpreadEnv, MPETagEnv
-from envs.mpe_facmac_tag import MPEFacmacTagEnv
+from envs.mpe import MPEFacmacTagEnv, MPESpreadEnv, MPETagEnv
 
 ENVS = {
     "spread": lambda: MPESpreadEnv(batch_size=2, max_cycles=4),

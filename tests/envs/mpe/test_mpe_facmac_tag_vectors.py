@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 from mpe2._mpe_utils.core import Action
 
-from envs.mpe_facmac_prey import prey_force
-from envs.mpe_facmac_tag import N_PREDATORS, MPEFacmacTagEnv
+from envs.mpe.facmac_prey import prey_force
+from envs.mpe.facmac_tag import N_PREDATORS, MPEFacmacTagEnv
 from mpe_vectors import OBS_TOL, REWARD_TOL, field, load, place_at_rest, step_and_record
 
 JAXMARL = load("mpe_facmac_tag_jaxmarl.json")

@@ -2,7 +2,7 @@
 
 The world (3 predators ``adversary_0..2``, 1 prey ``agent_0``, 2 landmarks; sizes, accels, speed
 limits, rewards) is mpe2's ``simple_tag`` scenario unchanged. What this scenario overrides is
-what FACMAC changes: the prey is a world-scripted agent (``envs.mpe_facmac_prey``), observations
+what FACMAC changes: the prey is a world-scripted agent (``envs.mpe.facmac_prey``), observations
 are masked beyond a view radius, every observation has 16 entries, and, in the ``"jaxmarl"``
 variant, landmarks start in [-1, 1]^2 as in JaxMARL (mpe2 and FACMAC: [-0.9, 0.9]^2). The
 ``"facmac"`` variant also integrates as FACMAC's world does (velocity first, then position with
@@ -21,10 +21,10 @@ from mpe2._mpe_utils.simple_env import SimpleEnv
 from mpe2.simple_tag.simple_tag import ExtendedAgent, ExtendedWorld, Scenario
 from pettingzoo import ParallelEnv
 
-from envs.mpe import _MPEBatchEnv, parallel_env_fn
-from envs.mpe_contact_forces import VectorisedContactForces
-from envs.mpe_facmac_prey import VARIANTS, prey_force
-from envs.mpe_observe_once import ObserveOncePerWorldState
+from envs.mpe.batch_env import MPEBatchEnv, parallel_env_fn
+from envs.mpe.contact_forces import VectorisedContactForces
+from envs.mpe.facmac_prey import VARIANTS, prey_force
+from envs.mpe.observe_once import ObserveOncePerWorldState
 from envs.multiagentenv import check_int, reject_unknown_env_args
 
 N_PREDATORS, N_LANDMARKS = 3, 2
@@ -179,7 +179,7 @@ def _check_choice(key: str, value: Any, allowed: tuple[str, ...]) -> str:
     return value
 
 
-class MPEFacmacTagEnv(_MPEBatchEnv):
+class MPEFacmacTagEnv(MPEBatchEnv):
     """The paper's Tag, batched: 3 learning predators vs FACMAC's scripted prey.
 
     obs [B, N, 16] (layout in ``FacmacTagScenario``): N = 3 predators, or 4 with
@@ -190,7 +190,7 @@ class MPEFacmacTagEnv(_MPEBatchEnv):
     sum, 3 x 10 per predator-prey contact. Episodes end by truncation after ``max_cycles`` steps
     (JaxMARL's episodes are 26: ``max_cycles=26``); no ``won``. ``variant`` picks JaxMARL's or
     FACMAC's reading of the prey, the masks, the landmarks' start and the integration
-    (``envs.mpe_facmac_prey``, ``integrate_velocity_first``); ``view_radius`` may be inf.
+    (``envs.mpe.facmac_prey``, ``integrate_velocity_first``); ``view_radius`` may be inf.
     ``info["episode_stats"]["prey_contacts"]`` [B] float64: the step's predator-prey contacts,
     the same count under every ``team_reward`` (``_episode_stats``).
     """

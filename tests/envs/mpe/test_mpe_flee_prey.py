@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from mpe2 import simple_tag_v3
 
-from envs.mpe_prey import MOVES, FleePolicy, PreyPhysics, flee_actions, move_steps
+from envs.mpe.flee_prey import MOVES, FleePolicy, PreyPhysics, flee_actions, move_steps
 
 PHYS = PreyPhysics(accel=4.0, max_speed=1.3)  # mpe2 simple_tag's prey
 NOOP, LEFT, RIGHT, DOWN, UP = range(5)

@@ -13,10 +13,10 @@ import pytest
 import yaml
 
 from envs import REGISTRY
-from envs.mpe_facmac_tag import N_PREDATORS, FacmacTagScenario, MPEFacmacTagEnv, integrate_velocity_first
-from test_mpe import rollout
+from envs.mpe.facmac_tag import N_PREDATORS, FacmacTagScenario, MPEFacmacTagEnv, integrate_velocity_first
+from test_mpe_batch_env import rollout
 
-CONFIG = Path(__file__).resolve().parents[2] / "config" / "envs" / "mpe_facmac_tag.yaml"
+CONFIG = Path(__file__).resolve().parents[3] / "config" / "envs" / "mpe_facmac_tag.yaml"
 T = 25
 
 

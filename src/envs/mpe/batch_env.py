@@ -1,45 +1,30 @@
-"""PettingZoo MPE (mpe2) tasks behind the batched MultiAgentEnv interface.
+"""The batch env that every PettingZoo MPE (mpe2) task shares, behind the MultiAgentEnv interface.
 
 B PettingZoo parallel envs are stepped in a Python loop (that is PettingZoo itself); everything
-around them is written into preallocated arrays. See docs/envs.md for the semantics.
+around them is written into preallocated arrays. ``MPEBatchEnv`` is that batch, ``parallel_env_fn``
+builds the parallel envs it steps and ``env_seeds`` seeds them; the tasks (spread.py, tag_flee.py,
+facmac_tag.py) subclass it. See docs/envs.md for the semantics.
 """
 from __future__ import annotations
 
 from typing import Any, Callable
 
 import numpy as np
-from mpe2 import simple_spread_v3, simple_tag_v3
 from mpe2._mpe_utils.simple_env import SimpleEnv
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import aec_to_parallel_wrapper
 
-from envs.mpe_contact_forces import VectorisedContactForces
-from envs.mpe_observe_once import ObserveOncePerWorldState
-from envs.mpe_prey import FleePolicy, PreyPhysics
-from envs.multiagentenv import MultiAgentEnv, check_batch_size, check_int, check_seed, reject_unknown_env_args
+from envs.multiagentenv import MultiAgentEnv, check_batch_size, check_seed
 
 # Discrete action order of mpe2's SimpleEnv._set_action: 1 -> u_x=-1, 2 -> +1, 3 -> u_y=-1, 4 -> +1.
 ACTION_NAMES = ["no-op", "left", "right", "down", "up"]
-
-
-class _SpreadRaw(ObserveOncePerWorldState, simple_spread_v3.raw_env):
-    """mpe2's ``simple_spread_v3`` AEC env; each world state's observations are computed once.
-
-    Its contact forces stay mpe2's: only its 3 agent pairs collide (landmarks do not), and for
-    the other 12 pairs mpe2 returns at once, so ``contact_forces`` would gain about 3 µs a step.
-    """
-
-
-class _TagRaw(ObserveOncePerWorldState, VectorisedContactForces, simple_tag_v3.raw_env):
-    """mpe2's ``simple_tag_v3`` AEC env; each world state's observations are computed once,
-    and the contact forces of a world step in one vectorised call."""
 
 
 def parallel_env_fn(raw_env: type[SimpleEnv]) -> Callable[..., ParallelEnv]:
     """A constructor of PettingZoo parallel envs: ``aec_to_parallel_wrapper(raw_env(**kwargs))``.
 
     mpe2's own ``parallel_env`` puts ``AssertOutOfBoundsWrapper`` and ``OrderEnforcingWrapper``
-    between the two. Their checks are ``_MPEBatchEnv``'s own (every action is range-checked,
+    between the two. Their checks are ``MPEBatchEnv``'s own (every action is range-checked,
     step and the getters require a reset), but every attribute the parallel wrapper reads
     (agents, rewards, terminations, ... about 50 per env step) passes through both wrappers'
     ``__getattr__``; without them an env step takes about 2/3 of the time, with the same values.
@@ -49,10 +34,6 @@ def parallel_env_fn(raw_env: type[SimpleEnv]) -> Callable[..., ParallelEnv]:
         return aec_to_parallel_wrapper(raw_env(**kwargs))
 
     return make
-
-
-spread_parallel_env = parallel_env_fn(_SpreadRaw)
-tag_parallel_env = parallel_env_fn(_TagRaw)
 
 
 def env_seeds(seed: int | None, batch_size: int) -> list[int]:
@@ -69,7 +50,7 @@ def env_seeds(seed: int | None, batch_size: int) -> list[int]:
     ]
 
 
-class _MPEBatchEnv(MultiAgentEnv):
+class MPEBatchEnv(MultiAgentEnv):
     """B mpe2 parallel envs of one task; learners are the first N PettingZoo agents.
 
     One buffer holds everything: ``_state [B, state_shape]`` float32 is the concatenation of
@@ -270,100 +251,3 @@ class _MPEBatchEnv(MultiAgentEnv):
         """Close the wrapped PettingZoo envs."""
         for env in self.envs:
             env.close()
-
-
-class MPESpreadEnv(_MPEBatchEnv):
-    """Cooperative navigation, mpe2 ``simple_spread_v3`` with discrete actions.
-
-    N agents cover N landmarks. obs [B, N, 6N] (18 for N = 3), state [B, N*obs] (54, =
-    PettingZoo ``state()``), team reward = sum of the N agents' rewards. Episodes last
-    ``max_cycles`` steps and end by truncation; spread has no notion of winning, so ``info``
-    has no ``won``.
-    """
-
-    def __init__(
-        self,
-        batch_size: int,
-        n_agents: int = 3,
-        local_ratio: float = 0.5,
-        max_cycles: int = 25,
-        **unknown: Any,
-    ) -> None:
-        reject_unknown_env_args(type(self).__name__, unknown, ["n_agents", "local_ratio", "max_cycles"])
-        n_agents = check_int("n_agents", n_agents, 1)
-        max_cycles = check_int("max_cycles", max_cycles, 1)
-        if not 0.0 <= float(local_ratio) <= 1.0:
-            raise ValueError(f"local_ratio must lie in [0, 1], got {local_ratio!r}")
-        self.local_ratio = float(local_ratio)
-
-        def make() -> ParallelEnv:
-            return spread_parallel_env(
-                N=n_agents,
-                local_ratio=self.local_ratio,
-                max_cycles=max_cycles,
-                continuous_actions=False,
-            )
-
-        super().__init__(batch_size, max_cycles, make, n_learners=n_agents)
-
-
-class MPETagEnv(_MPEBatchEnv):
-    """Cooperative predator-prey on mpe2 ``simple_tag_v3``: N learning predators vs 1 scripted prey.
-
-    The prey (``agent_0``) flees the nearest predator (``envs.mpe_prey.flee_actions``), reading
-    positions and velocities from the observations. obs [B, N, 4+2L+2N+2] (16 for N = 3,
-    L = 2), state [B, N*obs + prey obs] (62, = PettingZoo ``state()``), team reward = the
-    predators' summed reward (each predator gets +10 per prey-predator contact). No ``won``.
-    """
-
-    def __init__(
-        self,
-        batch_size: int,
-        n_agents: int = 3,
-        n_obstacles: int = 2,
-        max_cycles: int = 25,
-        **unknown: Any,
-    ) -> None:
-        reject_unknown_env_args(type(self).__name__, unknown, ["n_agents", "n_obstacles", "max_cycles"])
-        n_agents = check_int("n_agents", n_agents, 1)
-        n_obstacles = check_int("n_obstacles", n_obstacles, 0)
-        max_cycles = check_int("max_cycles", max_cycles, 1)
-
-        def make() -> ParallelEnv:
-            return tag_parallel_env(
-                num_good=1,
-                num_adversaries=n_agents,
-                num_obstacles=n_obstacles,
-                max_cycles=max_cycles,
-                continuous_actions=False,
-            )
-
-        super().__init__(batch_size, max_cycles, make, n_learners=n_agents)
-        world = self.envs[0].unwrapped.world
-        prey = world.agents[n_agents]
-        self.prey_physics = PreyPhysics(
-            accel=float(prey.accel),
-            max_speed=None if prey.max_speed is None else float(prey.max_speed),
-            dt=float(world.dt),
-            damping=float(world.damping),
-            mass=float(prey.mass),
-        )
-        # Predator obs: vel, pos (4), obstacles (2L), other predators (2(N-1)), prey (2), prey vel (2).
-        # The policy reads whole state rows; it only uses columns of the predators' obs.
-        prey_col, D = 4 + 2 * n_obstacles + 2 * (n_agents - 1), self.obs_shape
-        self.prey_policy = FleePolicy(
-            n_features=self.state_shape,
-            offset_cols=[j * D + prey_col for j in range(n_agents)],
-            pred_vel_cols=[j * D for j in range(n_agents)],
-            prey_vel_col=D - 2,
-            phys=self.prey_physics,
-        )
-
-    def _scripted_actions(self) -> np.ndarray:
-        """The prey's flee move ``[B, 1]``, read off the predators' observations.
-
-        A predator's obs holds its own velocity (columns 0:2), the prey's position relative to
-        it and, last, the prey's velocity; the relative position was computed by mpe2 in
-        float64, so it is more exact than a difference of two float32 positions.
-        """
-        return self.prey_policy(self._state)[:, None]

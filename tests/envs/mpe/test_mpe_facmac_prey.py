@@ -1,10 +1,10 @@
-"""FACMAC's sampling prey (envs.mpe_facmac_prey) in hand-built situations, both variants."""
+"""FACMAC's sampling prey (envs.mpe.facmac_prey) in hand-built situations, both variants."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from envs.mpe_facmac_prey import prey_force
+from envs.mpe.facmac_prey import prey_force
 
 PREY_SIZE, PRED_SIZES = 0.05, np.full(3, 0.075)
 FAR = (5.0, 5.0)

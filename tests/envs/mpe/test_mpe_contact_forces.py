@@ -5,9 +5,8 @@ import numpy as np
 import pytest
 from mpe2._mpe_utils.core import World
 
-from envs.mpe import MPESpreadEnv, MPETagEnv
-from envs.mpe_contact_forces import colliding_pairs, contact_forces
-from envs.mpe_facmac_tag import MPEFacmacTagEnv
+from envs.mpe import MPEFacmacTagEnv, MPESpreadEnv, MPETagEnv
+from envs.mpe.contact_forces import colliding_pairs, contact_forces
 
 ENVS = {
     # spread: landmarks do not collide; tag: landmarks collide but do not move.

@@ -12,10 +12,11 @@ from mpe2 import simple_spread_v3, simple_tag_v3
 from pettingzoo import ParallelEnv
 
 from envs import REGISTRY
-from envs.mpe import ACTION_NAMES, MPESpreadEnv, MPETagEnv, env_seeds
-from envs.mpe_prey import flee_actions
+from envs.mpe import MPESpreadEnv, MPETagEnv
+from envs.mpe.batch_env import ACTION_NAMES, env_seeds
+from envs.mpe.flee_prey import flee_actions
 
-CONFIG_DIR = Path(__file__).resolve().parents[2] / "config" / "envs"
+CONFIG_DIR = Path(__file__).resolve().parents[3] / "config" / "envs"
 T = 25
 
 
