@@ -10,6 +10,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from runs.checkpoints import has_sweep_token
 from utils.checkpoint import CheckpointError, find_checkpoint, load_state_dicts, read_checkpoint_config
 from utils.config import ConfigError, merge_resume_config
 from utils.logging import Logger, get_console_logger
@@ -230,7 +231,8 @@ def check_writable(config: dict[str, Any]) -> None:
     (or sacred, with a traceback, halfway through copying the sources)."""
     results = Path(config["local_results_path"])
     folders = [results, results / "sacred"]
-    if config["save_model"] and not config["evaluate"]:
+    # models/<token>/: its checkpoints, or a sweep's run lock without them (a resume's exists already)
+    if not config["evaluate"] and (config["save_model"] or has_sweep_token()):
         folders.append(results / "models")
     if config["use_tensorboard"]:
         folders.append(results / "tb_logs")

@@ -12,8 +12,8 @@ import torch
 
 from learners.utils import NonFiniteLossError
 from runs.builder import Run, build_run, sync_acting
-from runs.checkpoints import (check_finite_parameters, last_checkpoint_note, load_networks, load_run_checkpoint,
-                              save_run_checkpoint, supersede_newer_checkpoints, takes_run_lock, update_problem)
+from runs.checkpoints import (check_finite_parameters, judge_update, last_checkpoint_note, load_networks,
+                              load_run_checkpoint, save_run_checkpoint, supersede_newer_checkpoints, takes_run_lock)
 from runs.names import env_label, run_token
 from utils.checkpoint import find_checkpoint
 from utils.background import BackgroundCall
@@ -151,8 +151,9 @@ def collect(job: Run) -> None:
 
 def train_updates(job: Run, t_env: int) -> None:
     """The updates due: ``updates_per_train`` for every ``train_every`` env steps collected and
-    not yet trained on (none while the buffer cannot fill a batch), logged at ``t_env``; the
-    verdict on the last one goes to ``loop.update_problem`` (a checkpoint's health)."""
+    not yet trained on (none while the buffer cannot fill a batch), logged at ``t_env``; each is
+    judged (runs/checkpoints.judge_update): the last one's verdict is a checkpoint's health, and too
+    many skipped in a row fail the run."""
     args, buffer, loop = job.args, job.buffer, job.loop
     while loop.steps_to_train >= args.train_every:
         loop.steps_to_train -= args.train_every
@@ -164,7 +165,7 @@ def train_updates(job: Run, t_env: int) -> None:
                 stats = job.learner.train(sample, t_env)
             except NonFiniteLossError as err:
                 raise NonFiniteLossError(err.term, err.t_env, last_checkpoint_note(job)) from None
-            loop.update_problem = update_problem(stats, t_env, args.q_divergence_bound)
+            judge_update(job, stats, t_env)
 
 
 def sequential_iteration(job: Run, timers: dict[str, float]) -> None:

@@ -135,6 +135,31 @@ def test_keep_newest_checkpoints(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["30", "40"]
 
 
+def test_rotation_counts_and_deletes_only_complete_checkpoints(tmp_path):
+    from utils.checkpoint import complete_steps
+
+    def write(directory: Path) -> None:
+        (directory / "learner.pt").write_bytes(b"complete")
+
+    def incomplete(step: int) -> None:  # a step folder without its manifest (damaged, hand-made, pre-checksums)
+        (tmp_path / str(step)).mkdir()
+        (tmp_path / str(step) / "learner.pt").write_bytes(b"parti")
+
+    for t in (10, 20):
+        write_checkpoint_dir(tmp_path, t, write, keep=2)
+    incomplete(30)
+    incomplete(40)
+    write_checkpoint_dir(tmp_path, 50, write, keep=2)
+    # the newest two complete ones are kept; the incomplete newer folders neither count nor go
+    assert complete_steps(tmp_path) == [20, 50]
+    assert sorted(int(p.name) for p in tmp_path.iterdir()) == [20, 30, 40, 50]
+    assert (tmp_path / "40" / "learner.pt").read_bytes() == b"parti"
+
+    incomplete(70)
+    write_checkpoint_dir(tmp_path, 60, write, keep=1)  # an incomplete folder newer than the one written
+    assert complete_steps(tmp_path) == [60] and find_checkpoint(tmp_path) == tmp_path / "60"
+
+
 @pytest.mark.slow
 def test_checkpoint_bad_inputs(tmp_path, capsys):
     results = tmp_path / "results"

@@ -1,12 +1,15 @@
-"""Where a run writes and who may write it (issue 28): a copied or moved results folder resumes in
-place, a refused second writer changes nothing, a second signal after the stop's checkpoint began
-still exits 75, an explicit resume from an older step rewinds the run's lineage, and a resume that
-races the live writer's pruning is told the run is in use."""
+"""Where a run writes and who may write it, and when it may say it succeeded (issue 28): a copied or
+moved results folder resumes in place, a refused second writer changes nothing (also of a sweep's run
+without save_model), a second signal after the stop's checkpoint began still exits 75, an explicit resume
+from an older step rewinds the run's lineage, a resume that races the live writer's pruning is told the
+run is in use, and a run whose updates are all skipped fails."""
 import hashlib
 import json
 import os
 import shutil
 import signal
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -15,10 +18,11 @@ import sacred.run
 import preflight
 import run as run_module
 import runs.checkpoints as run_checkpoints
-from hardening_support import start_lock_holder
+from hardening_support import SRC, start_lock_holder
 from main import main
 from test_hardening import COUNTING, sacred_runs, trained
 from utils.checkpoint import CheckpointError, checkpoint_steps, find_checkpoint
+from runs.builder import LoopState
 from utils.sweep_env import TOKEN_VAR
 
 WITH_TB = [*COUNTING, "use_tensorboard=True"]
@@ -84,6 +88,45 @@ def test_a_refused_second_writer_leaves_the_live_runs_files_byte_for_byte(tmp_pa
         os.kill(holder.pid, signal.SIGKILL)
         holder.wait()
     assert tree_digest(results) == before
+
+
+HOLDER_OF = """
+import sys
+sys.path.insert(0, sys.argv[1])
+from utils.run_lock import holder_error
+print(holder_error(sys.argv[2]))
+"""
+
+
+def test_a_sweep_run_without_save_model_holds_its_lock_and_a_second_one_is_refused(tmp_path, capsys, monkeypatch,
+                                                                                  counting_env_cli):
+    results = tmp_path / "results"
+    monkeypatch.setenv(TOKEN_VAR, "swept_run")  # no checkpoints, but the spec's tb_logs/<token> and records
+    args = [*WITH_TB, "save_model=False", "t_max=100", f"local_results_path={results}"]
+    models = results / "models" / "swept_run"
+    collect, seen = run_module.collect, []
+
+    def collect_and_ask_another_process(job):  # what a second process sees while the run lives
+        if not seen:
+            seen.append(subprocess.run([sys.executable, "-c", HOLDER_OF, str(SRC), str(models)],
+                                       capture_output=True, text=True, check=True).stdout)
+        collect(job)
+
+    monkeypatch.setattr(run_module, "collect", collect_and_ask_another_process)
+    assert main(args) == 0
+    assert seen and f"{models} is in use by another run (pid {os.getpid()}" in seen[0]
+    assert os.listdir(models) == [".lock"]  # the lock only: no checkpoint
+
+    monkeypatch.setattr(run_module, "collect", collect)
+    holder = start_lock_holder(models, tmp_path)
+    before = tree_digest(results)
+    try:
+        assert main(args) == 2
+        assert f"{models} is in use by another run (pid {holder.pid}" in capsys.readouterr().err
+    finally:
+        os.kill(holder.pid, signal.SIGKILL)
+        holder.wait()
+    assert tree_digest(results) == before and len(sacred_runs(results)) == 1
 
 
 def signal_self(signum: int) -> None:
@@ -198,3 +241,54 @@ def test_a_resume_through_a_symlinked_models_folder_keeps_its_results_folder(tmp
     assert resumed_results_path(str(results / "models" / "tok" / "100"), checkpoint, "elsewhere") == str(results)
     with pytest.raises(CheckpointError, match=r"is not in a <results>/models/<token>/<t_env>/ folder"):
         resumed_results_path(str(step), checkpoint, "elsewhere")
+
+
+def failure_line(err: str) -> str:
+    """The ``run failed: ...`` line of a run's stderr."""
+    (line,) = (line for line in err.splitlines() if line.startswith("run failed: "))
+    return line
+
+
+def test_a_run_whose_updates_are_all_skipped_fails_and_its_resume_fails_at_the_same_update(tmp_path, capsys,
+                                                                                          counting_env_cli):
+    from runs.checkpoints import MAX_SKIPPED_IN_A_ROW, checkpoint_problem, last_good_checkpoint
+
+    results = tmp_path / "results"
+    # one AdamW step at lr 1e30 leaves finite weights whose every later loss overflows: each is skipped
+    base = [*COUNTING, "t_max=2000", "lr=1e30", "skip_nonfinite_updates=True", "save_model_interval=20",
+            f"local_results_path={results}"]
+    assert main(base) == 1
+    err = capsys.readouterr().err
+    failure = failure_line(err)
+    assert f"SkippedUpdatesError: skip_nonfinite_updates skipped {MAX_SKIPPED_IN_A_ROW} gradient updates in a row " \
+           f"(the limit, MAX_SKIPPED_IN_A_ROW), the last at t_env " in failure and "; last good checkpoint: " in failure
+    (run,) = sacred_runs(results)
+    assert run["status"] == "FAILED"
+    first_skip = int(next(line for line in err.splitlines() if "skipping the update at t_env " in line)
+                     .split("skipping the update at t_env ")[1].split(":")[0])
+    failed_at = int(failure.split("the last at t_env ")[1].split(" ")[0])
+    named = Path(failure.split("; last good checkpoint: ")[1])
+    models = named.parent
+    # the named one is the newest good one, written before the first skipped update; none after it is good
+    assert named == last_good_checkpoint(models) and int(named.name) < first_skip < failed_at
+    assert all(checkpoint_problem(models / str(step)) for step in checkpoint_steps(models) if step >= first_skip)
+
+    # the count of skipped updates is resumed: a resume from within the stretch fails at the same update
+    middle = next(step for step in checkpoint_steps(models) if first_skip < step < failed_at)
+    assert main([*base, f"resume={models / str(middle)}"]) == 1
+    assert failure_line(capsys.readouterr().err) == failure
+
+
+def test_skipped_updates_fail_the_run_only_when_max_skipped_in_a_row_are_in_a_row(tmp_path):
+    from types import SimpleNamespace
+
+    from runs.checkpoints import MAX_SKIPPED_IN_A_ROW, SkippedUpdatesError, judge_update
+
+    job = SimpleNamespace(loop=LoopState(0, 0, 0, 0), args=SimpleNamespace(q_divergence_bound=1e5), models_dir=tmp_path)
+    made, skipped = {"loss": 1.0, "q_abs_max": 1.0}, {"loss": float("nan"), "loss_td": 1.0, "q_abs_max": 1.0}
+    for stats in [skipped] * (MAX_SKIPPED_IN_A_ROW - 1) + [made] + [skipped] * (MAX_SKIPPED_IN_A_ROW - 1):
+        judge_update(job, stats, 7)  # an update made in between starts the count anew
+    assert job.loop.skipped_in_a_row == MAX_SKIPPED_IN_A_ROW - 1 and "'loss'" in job.loop.update_problem
+    with pytest.raises(SkippedUpdatesError, match=rf"skipped {MAX_SKIPPED_IN_A_ROW} gradient updates in a row .* last "
+                                                  r"at t_env 7 with loss term 'loss' not finite: .*no good checkpoint"):
+        judge_update(job, skipped, 7)

@@ -36,6 +36,9 @@ class LoopState:
     # why the last update leaves no state to resume from ("" when it does not: runs/checkpoints.update_problem);
     # a default, so that the loop state of a checkpoint written before it existed still loads
     update_problem: str = ""
+    # the updates skipped in a row (skip_nonfinite_updates; runs/checkpoints.judge_update): a resume
+    # goes on counting, so it fails at the update the uninterrupted run fails at
+    skipped_in_a_row: int = 0
 
 
 @dataclass

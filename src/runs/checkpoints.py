@@ -4,7 +4,9 @@ counters, RNG states) saved and restored, or the networks alone loaded; never no
 Each checkpoint records whether it is *good*, one a run can resume from and train on: every
 network tensor within PARAMETER_BOUND, and its last gradient update neither non-finite
 (skipped with ``skip_nonfinite_updates``) nor diverging (max |Q_tot| > ``q_divergence_bound``).
-A failed run names its newest good checkpoint, and rotation (``keep_checkpoints``) keeps it.
+A failed run names its newest good checkpoint, and rotation (``keep_checkpoints``) keeps it. A
+run whose updates ``skip_nonfinite_updates`` skips MAX_SKIPPED_IN_A_ROW times in a row fails
+(``judge_update``): it no longer trains, so it may not end as a success.
 
 A resumed run writes where its checkpoint is (``resumed_results_path``), under the lock of that
 folder (``takes_run_lock``), and continues one lineage: the newer checkpoints of an older step it
@@ -21,10 +23,11 @@ from typing import Any
 import torch
 
 from runs.builder import ENV_SIZES, LoopState, Run
-from utils.checkpoint import (CheckpointError, checkpoint_steps, find_checkpoint, incomplete_reason, load_state_dicts,
+from utils.checkpoint import (CheckpointError, checkpoint_steps, complete_steps, find_checkpoint, load_state_dicts,
                               save_state_dicts, verify_file, write_checkpoint_dir)
 from utils.logging import get_console_logger
 from utils.rng import global_rng_state, set_global_rng_state
+from utils.sweep_env import TOKEN_VAR
 
 # The largest |value| of a network tensor in a good checkpoint. Networks start at O(1)
 # (orthogonal init) and an Adam / RMSprop step moves a weight by about lr (RMSprop: at most
@@ -36,10 +39,20 @@ PARAMETER_BOUND = 1e6
 HEALTH = "health.json"
 # The folder of models/<token>/ that the newer checkpoints of a rewound run are moved into.
 SUPERSEDED = "superseded"
+# The gradient updates in a row that skip_nonfinite_updates may skip before the run fails. A skip
+# changes no weight (nor the target networks), only the next batch is drawn anew, so a stretch this
+# long means the networks, not a batch, make the loss non-finite (lr=1e30: every update after the
+# first), and a run that goes on would report success for work it no longer does. A rare bad batch
+# comes back 10 times in a row only with odds of (batch_size / filled rows)^10.
+MAX_SKIPPED_IN_A_ROW = 10
 
 
 class NonFiniteParametersError(FloatingPointError):
     """A network parameter became NaN or infinite: the run fails rather than save or report it."""
+
+
+class SkippedUpdatesError(FloatingPointError):
+    """``skip_nonfinite_updates`` skipped MAX_SKIPPED_IN_A_ROW updates in a row: the run no longer trains."""
 
 
 def check_finite_parameters(job: Run) -> None:
@@ -58,13 +71,34 @@ def last_checkpoint_note(job: Run) -> str:
     return f"last good checkpoint: {good}" if good else "no good checkpoint was saved before"
 
 
+def skipped_term(stats: dict[str, float]) -> str:
+    """The first non-finite loss term in the ``stats`` of an update (``learner.train``), which the
+    learner then skipped (``skip_nonfinite_updates``; without it, it raised); "" for an update made."""
+    return next((name for name, value in stats.items() if name.startswith("loss") and not math.isfinite(value)), "")
+
+
+def judge_update(job: Run, stats: dict[str, float], t_env: int) -> None:
+    """Record the verdict on the update that returned ``stats`` in the loop state (a checkpoint's
+    health: ``update_problem``) and count the updates skipped in a row; raise SkippedUpdatesError,
+    naming the key, the count and the last good checkpoint, once MAX_SKIPPED_IN_A_ROW are."""
+    loop = job.loop
+    loop.update_problem = update_problem(stats, t_env, job.args.q_divergence_bound)
+    term = skipped_term(stats)
+    loop.skipped_in_a_row = loop.skipped_in_a_row + 1 if term else 0
+    if loop.skipped_in_a_row >= MAX_SKIPPED_IN_A_ROW:
+        raise SkippedUpdatesError(
+            f"skip_nonfinite_updates skipped {loop.skipped_in_a_row} gradient updates in a row (the limit, "
+            f"MAX_SKIPPED_IN_A_ROW), the last at t_env {t_env} with loss term '{term}' not finite: the networks no "
+            f"longer train; {last_checkpoint_note(job)}")
+
+
 def update_problem(stats: dict[str, float], t_env: int, q_divergence_bound: float) -> str:
     """Why the gradient update that returned ``stats`` (``learner.train``) leaves no state to resume
     from, "" when it does not: a non-finite loss term (the update was skipped) or max |Q_tot|
     beyond ``q_divergence_bound`` (the learner only warns of it)."""
-    for name, value in stats.items():
-        if name.startswith("loss") and not math.isfinite(value):
-            return f"loss term '{name}' of the last update (t_env {t_env}) was not finite"
+    term = skipped_term(stats)
+    if term:
+        return f"loss term '{term}' of the last update (t_env {t_env}) was not finite"
     if stats["q_abs_max"] > q_divergence_bound:
         return (f"the last update (t_env {t_env}) had max |Q_tot| {stats['q_abs_max']:.4g} > "
                 f"q_divergence_bound {q_divergence_bound:.4g}")
@@ -101,9 +135,9 @@ def last_good_checkpoint(models_dir: Path) -> Path | None:
     """The newest complete checkpoint of a run directory that is good, or None."""
     if not Path(models_dir).is_dir():
         return None
-    for step in reversed(checkpoint_steps(models_dir)):
+    for step in reversed(complete_steps(models_dir)):
         directory = Path(models_dir).resolve() / str(step)
-        if not incomplete_reason(directory) and not checkpoint_problem(directory):
+        if not checkpoint_problem(directory):
             return directory
     return None
 
@@ -173,8 +207,16 @@ def load_networks(job: Run, checkpoint_path: str, load_step: int) -> Path:
 
 def takes_run_lock(config: dict[str, Any]) -> bool:
     """Whether the run holds the lock of its models/<token> folder: a training run that writes
-    checkpoints (``save_model``) or continues a run's (``resume``)."""
-    return not config["evaluate"] and bool(config["save_model"] or config["resume"])
+    checkpoints (``save_model``), continues a run's (``resume``) or has a token a sweep fixed. The
+    last also without ``save_model``: every try of a sweep's spec writes the same ``tb_logs/<token>``
+    and records, so two at once would mix them."""
+    return not config["evaluate"] and bool(config["save_model"] or config["resume"] or has_sweep_token())
+
+
+def has_sweep_token() -> bool:
+    """Whether a sweep fixed this run's token (utils/sweep_env.py). Only whether one is set: main.py
+    checks that it is a valid folder name where it can refuse one (exit 2)."""
+    return bool(os.environ.get(TOKEN_VAR))
 
 
 def resumed_results_path(resume: str, checkpoint: Path, local_results_path: str) -> str:

@@ -203,6 +203,19 @@ def checkpoint_steps(models_dir: Path) -> list[int]:
     return sorted(int(p.name) for p in Path(models_dir).iterdir() if p.is_dir() and p.name.isdigit())
 
 
+def complete_steps(models_dir: Path) -> list[int]:
+    """The steps of the *complete* checkpoints in ``models_dir``, ascending; a directory whose
+    manifest cannot even be read is not one."""
+    complete = []
+    for step in checkpoint_steps(models_dir):
+        try:
+            if not incomplete_reason(Path(models_dir) / str(step)):
+                complete.append(step)
+        except CheckpointError:
+            pass
+    return complete
+
+
 def os_error_of(err: BaseException) -> OSError | None:
     """The OSError behind ``err``: torch.save reports a failed write of our file object as a
     RuntimeError of its zip writer, raised while the OSError (ENOSPC) is being handled."""
@@ -217,8 +230,10 @@ def write_checkpoint_dir(models_dir: Path, t_env: int, write: Callable[[Path], N
     directory, the manifest of checksums is added, and the directory is renamed into place; a
     kill at any point leaves either the previous checkpoints only or the complete new one. A
     failed write (disk full, read-only folder) removes the temporary directory and raises
-    CheckpointWriteError naming the path and the cause. Keeps the newest ``keep`` checkpoints (0: all)
-    and the one of step ``also_keep``."""
+    CheckpointWriteError naming the path and the cause. Keeps the newest ``keep`` complete checkpoints
+    (0: all), the one of step ``also_keep`` and the one just written. Rotation counts and deletes complete
+    checkpoints only: a step directory that is not one (damaged, hand-made, written before checksums) is
+    never loaded, so counting it could push out the last loadable one, and it is left to inspect."""
     models_dir = Path(models_dir)
     tmp = models_dir / f".{t_env}.tmp"
     final = models_dir / str(t_env)
@@ -248,7 +263,7 @@ def write_checkpoint_dir(models_dir: Path, t_env: int, write: Callable[[Path], N
     else:
         os.replace(tmp, final)
     if keep > 0:
-        for step in checkpoint_steps(models_dir)[:-keep]:
-            if step != also_keep:
+        for step in complete_steps(models_dir)[:-keep]:
+            if step not in (t_env, also_keep):
                 shutil.rmtree(models_dir / str(step))
     return final
