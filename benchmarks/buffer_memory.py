@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import resource
+import runpy
 import statistics
 import subprocess
 import sys
@@ -25,7 +26,7 @@ from pathlib import Path
 
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+runpy.run_path(str(Path(__file__).resolve().parents[1] / "src" / "bootstrap.py"))  # src/ importable: src/bootstrap.py
 
 
 def measure(env_config: str, obs_dtype: str) -> dict:

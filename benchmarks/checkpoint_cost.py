@@ -9,12 +9,12 @@ checkpoint with run.save_run_checkpoint and loads it back, and prints one table:
 from __future__ import annotations
 
 import argparse
-import sys
+import runpy
 import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+runpy.run_path(str(Path(__file__).resolve().parents[1] / "src" / "bootstrap.py"))  # src/ importable: src/bootstrap.py
 
 from bench_support import fill_buffer  # noqa: E402
 from runs.builder import build_run  # noqa: E402

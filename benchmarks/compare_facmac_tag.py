@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import runpy
 import subprocess
 import sys
 import tempfile
@@ -42,7 +43,7 @@ import numpy as np
 
 # Our env is imported inside the functions that use it: the jax venv that runs JaxMARL's side
 # has no mpe2.
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+runpy.run_path(str(Path(__file__).resolve().parents[1] / "src" / "bootstrap.py"))  # src/ importable: src/bootstrap.py
 STEPS = 25
 POLICIES = ("random", "chaser")
 # Predator obs columns: landmarks 4:8, other predators 8:12, prey 12:14, prey velocity 14:16.

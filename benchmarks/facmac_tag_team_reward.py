@@ -11,12 +11,13 @@ penalty, and the per-episode correlation of the two returns.
 from __future__ import annotations
 
 import argparse
+import runpy
 import sys
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+runpy.run_path(str(Path(__file__).resolve().parents[1] / "src" / "bootstrap.py"))  # src/ importable: src/bootstrap.py
 from compare_facmac_tag import chaser_moves  # noqa: E402
 from envs.mpe.facmac_tag import N_PREDATORS, MPEFacmacTagEnv  # noqa: E402
 

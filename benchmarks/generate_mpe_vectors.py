@@ -8,8 +8,9 @@ Three sources, each run by this file in its own interpreter (``--side``) and han
   (env))`` for the pipeline's team reward, global state and 20-entry observations; and its
   ``SimpleSpreadMPE`` (JaxMARL 0.0.2's, to say whether 0.0.2 differs from 0.2.0). Its modules are
   imported from a temporary package of the few files they need (its ``jaxmarl/__init__`` imports
-  every env of 2024, some of which no longer import); ``jax.tree_map``, gone from today's jax, is
-  aliased to ``jax.tree_util.tree_map``.
+  every env of 2024, some of which no longer import), which the driver lays out and puts at the
+  head of the side's ``PYTHONPATH``; ``jax.tree_map``, gone from today's jax, is aliased to
+  ``jax.tree_util.tree_map``.
 * ``jaxmarl``: jaxmarl 0.2.0 from PyPI: ``SimpleSpreadMPE`` (the spread vectors) and, as a
   cross-check of the fork, ``SimpleFacmacMPE`` on the same inputs (it takes the moves one-hot:
   its facmac env is continuous-only, and the one-hot of move k is move k's force).
@@ -51,7 +52,7 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -98,23 +99,20 @@ def exact(x: Any) -> Any:
 # ---------------------------------------------------------------------------------------- jax
 
 
-def import_fork(fork_src: str) -> None:
-    """Make ``jaxmarl`` the fork's MPE files only (a temporary package; see the module docstring)."""
+def fork_tree(fork_src: str, tree: Path) -> None:
+    """The fork's MPE files only, as package ``jaxmarl`` under ``tree`` (see the module docstring)."""
     src = Path(fork_src) / "jaxmarl"
-    tmp = Path(tempfile.mkdtemp())
     for package in ("jaxmarl", "jaxmarl/environments", "jaxmarl/environments/mpe", "jaxmarl/wrappers"):
-        (tmp / package).mkdir(parents=True, exist_ok=True)
-        (tmp / package / "__init__.py").write_text("")
+        (tree / package).mkdir(parents=True, exist_ok=True)
+        (tree / package / "__init__.py").write_text("")
     for name in ("environments/multi_agent_env.py", "environments/spaces.py", "environments/mpe/simple.py",
                  "environments/mpe/simple_facmac.py", "environments/mpe/simple_spread.py",
                  "environments/mpe/default_params.py", "wrappers/baselines.py"):
-        os.symlink(src / name, tmp / "jaxmarl" / name)
-    sys.path.insert(0, str(tmp))
+        os.symlink(src / name, tree / "jaxmarl" / name)
 
 
-def jax_side(side: str, fork_src: str | None) -> dict[str, Any]:
-    if side == "fork":
-        import_fork(fork_src)
+def jax_side(side: str) -> dict[str, Any]:
+    """The fork's references (its ``jaxmarl``, laid out by ``fork_tree``) or jaxmarl 0.2.0's."""
     import jax
 
     jax.config.update("jax_enable_x64", True)
@@ -243,35 +241,38 @@ FACMAC_ENV_ARGS = {"benchmark": False, "episode_limit": 25, "scenario_name": "co
                    "state_mode": "all", "agent_view_radius": 1.5, "score_function": "min", "partial_obs": True}
 
 
-def facmac_env(facmac_src: str) -> Any:
-    """A fresh FACMAC ``Particle`` env of ``FACMAC_ENV_ARGS`` (this process's ``envs`` package
-    becomes FACMAC's: call it in a process of its own). It draws from numpy's global generator."""
+def facmac_tree(facmac_src: str, tree: Path) -> None:
+    """FACMAC's particle env under ``tree``, as its packages ``envs`` and ``utils``, beside the stub
+    ``gym`` (see the module docstring)."""
+    for name, text in GYM_STUB.items():
+        (tree / name).parent.mkdir(parents=True, exist_ok=True)
+        (tree / name).write_text(text)
+    src = Path(facmac_src) / "src"
+    (tree / "envs").mkdir()
+    (tree / "envs" / "__init__.py").write_text("")  # FACMAC's imports smac and mujoco
+    os.symlink(src / "envs" / "multiagentenv.py", tree / "envs" / "multiagentenv.py")
+    os.symlink(src / "envs" / "particle", tree / "envs" / "particle")
+    os.symlink(src / "utils", tree / "utils")
+
+
+def facmac_env() -> Any:
+    """A fresh FACMAC ``Particle`` env of ``FACMAC_ENV_ARGS`` (its ``envs`` package, laid out by
+    ``facmac_tree``, is the side's own: the side runs in a process of its own). It draws from
+    numpy's global generator."""
     import contextlib
     import io
 
-    if "envs.particle" not in sys.modules:
-        tmp = Path(tempfile.mkdtemp())
-        for name, text in GYM_STUB.items():
-            (tmp / name).parent.mkdir(parents=True, exist_ok=True)
-            (tmp / name).write_text(text)
-        src = Path(facmac_src) / "src"
-        (tmp / "envs").mkdir()
-        (tmp / "envs" / "__init__.py").write_text("")  # FACMAC's imports smac and mujoco
-        os.symlink(src / "envs" / "multiagentenv.py", tmp / "envs" / "multiagentenv.py")
-        os.symlink(src / "envs" / "particle", tmp / "envs" / "particle")
-        os.symlink(src / "utils", tmp / "utils")
-        sys.path.insert(0, str(tmp))
     from envs.particle import Particle
 
     with contextlib.redirect_stdout(io.StringIO()):  # make_world prints every agent's view radius
         return Particle(env_args=FACMAC_ENV_ARGS)
 
 
-def facmac_side(facmac_src: str) -> dict[str, Any]:
+def facmac_side() -> dict[str, Any]:
     def episode(seed: int, start: list | None, policy: str) -> dict[str, Any]:
         np.random.seed(seed)
         rng = np.random.default_rng(seed)
-        env = facmac_env(facmac_src)
+        env = facmac_env()
         env.reset()
         world = env.world
         if start is not None:
@@ -320,10 +321,17 @@ def facmac_side(facmac_src: str) -> dict[str, Any]:
 # ------------------------------------------------------------------------------------- driver
 
 
-def run_side(python: str, side: str, extra: list[str]) -> dict[str, Any]:
+def run_side(python: str, side: str, lay_out: Callable[[Path], None] | None = None) -> dict[str, Any]:
+    """One side's data, from this file run by ``python`` with ``--side``; ``lay_out`` puts the
+    source code that side imports into a temporary folder, which heads the side's PYTHONPATH."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / f"{side}.json"
-        subprocess.run([python, __file__, "--side", side, "--out", str(out), *extra], check=True)
+        env = dict(os.environ)
+        if lay_out is not None:
+            tree = Path(tmp) / "imports"
+            lay_out(tree)
+            env["PYTHONPATH"] = os.pathsep.join([str(tree), *filter(None, [os.environ.get("PYTHONPATH")])])
+        subprocess.run([python, __file__, "--side", side, "--out", str(out)], check=True, env=env)
         return json.loads(out.read_text())
 
 
@@ -344,14 +352,14 @@ def main() -> int:
     parser.add_argument("--out", help="internal: where a side writes its JSON")
     args = parser.parse_args()
     if args.side:
-        data = facmac_side(args.facmac_src) if args.side == "facmac" else jax_side(args.side, args.fork_src)
+        data = facmac_side() if args.side == "facmac" else jax_side(args.side)
         Path(args.out).write_text(json.dumps(data))
         return 0
     if not (args.jax_python and args.fork_src and args.facmac_src):
         parser.error("--jax-python, --fork-src and --facmac-src are all needed (see the docstring)")
-    fork = run_side(args.jax_python, "fork", ["--fork-src", args.fork_src])
-    release = run_side(args.jax_python, "jaxmarl", [])
-    facmac = run_side(args.facmac_python, "facmac", ["--facmac-src", args.facmac_src])
+    fork = run_side(args.jax_python, "fork", lambda tree: fork_tree(args.fork_src, tree))
+    release = run_side(args.jax_python, "jaxmarl")
+    facmac = run_side(args.facmac_python, "facmac", lambda tree: facmac_tree(args.facmac_src, tree))
     gaps = {f"{task} {key}": max_gap(fork[task], release[task], key)
             for task in ("tag", "spread") for key in ("obs", "rewards", "team_reward")}
     for name, gap in gaps.items():

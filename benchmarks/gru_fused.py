@@ -13,8 +13,8 @@ the outputs, as the TD loss gives) and the target network's forward without grad
 from __future__ import annotations
 
 import argparse
+import runpy
 import statistics
-import sys
 import time
 from pathlib import Path
 from typing import Callable
@@ -22,7 +22,7 @@ from typing import Callable
 import torch
 import torch.nn as nn
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+runpy.run_path(str(Path(__file__).resolve().parents[1] / "src" / "bootstrap.py"))  # src/ importable: src/bootstrap.py
 
 from modules.gru import run_gru  # noqa: E402
 from modules.init import init_gru_  # noqa: E402

@@ -14,13 +14,13 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
+import runpy
 import time
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+runpy.run_path(str(Path(__file__).resolve().parents[1] / "src" / "bootstrap.py"))  # src/ importable: src/bootstrap.py
 
 from mpe2 import simple_spread_v3, simple_tag_v3  # noqa: E402
 from pettingzoo import ParallelEnv  # noqa: E402

@@ -9,14 +9,14 @@ run's own buffer, then samples batches. Prints one table:
 from __future__ import annotations
 
 import argparse
-import sys
+import runpy
 import tempfile
 from pathlib import Path
 
 import numpy as np
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+runpy.run_path(str(Path(__file__).resolve().parents[1] / "src" / "bootstrap.py"))  # src/ importable: src/bootstrap.py
 
 
 def measure(alg: str, env_config: str, unit: str, episodes: int, samples: int) -> dict:

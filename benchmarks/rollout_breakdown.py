@@ -10,7 +10,7 @@ env step (the heuristic enemy included). Prints one table:
 from __future__ import annotations
 
 import argparse
-import sys
+import runpy
 import tempfile
 import time
 from pathlib import Path
@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+runpy.run_path(str(Path(__file__).resolve().parents[1] / "src" / "bootstrap.py"))  # src/ importable: src/bootstrap.py
 
 from components.episode_buffer import EpisodeBatch  # noqa: E402
 from utils.seeding import seed_everything  # noqa: E402

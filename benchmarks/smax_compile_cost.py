@@ -19,9 +19,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 START = """
-import sys, time
+import runpy, time
 start = time.perf_counter()
-sys.path.insert(0, {src!r})
+runpy.run_path({bootstrap!r})
 import numpy as np
 from envs.smax.smax_env import SMAXEnv
 imported = time.perf_counter()
@@ -42,7 +42,7 @@ def start(cache_dir: str, maps: list[str]) -> tuple[float, float, float]:
     """``(import seconds, import + first episodes seconds, CPU seconds)`` of one fresh
     interpreter (wall clock inside it; CPU time: user + system of the whole process)."""
     env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir, OMP_NUM_THREADS="1")
-    code = START.format(src=str(ROOT / "src"), maps=maps)
+    code = START.format(bootstrap=str(ROOT / "src" / "bootstrap.py"), maps=maps)
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     out = subprocess.run([sys.executable, "-c", code], env=env, check=True, capture_output=True, text=True).stdout
     after = resource.getrusage(resource.RUSAGE_CHILDREN)

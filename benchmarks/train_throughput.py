@@ -9,11 +9,11 @@ tests, checkpoints or TensorBoard, and prints one table:
 from __future__ import annotations
 
 import argparse
-import sys
+import runpy
 import tempfile
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+runpy.run_path(str(Path(__file__).resolve().parents[1] / "src" / "bootstrap.py"))  # src/ importable: src/bootstrap.py
 
 from bench_support import grid_arguments  # noqa: E402
 from utils.seeding import seed_everything  # noqa: E402

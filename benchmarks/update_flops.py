@@ -13,8 +13,8 @@ units). One table:
 from __future__ import annotations
 
 import argparse
+import runpy
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -22,7 +22,7 @@ from pathlib import Path
 import torch
 from torch.utils.flop_counter import FlopCounterMode
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+runpy.run_path(str(Path(__file__).resolve().parents[1] / "src" / "bootstrap.py"))  # src/ importable: src/bootstrap.py
 
 from bench_support import fill_buffer, grid_arguments  # noqa: E402
 from runs.builder import build_run  # noqa: E402

@@ -15,13 +15,13 @@ from typing import Any
 
 from preflight import check_checkpoints, check_components, check_host, check_writable
 from runs.checkpoints import takes_run_lock
-from runs.names import env_label, models_dir
+from runs.layout import ResultsFolder
+from runs.lock import RunLockedError, holder_error, run_lock
+from runs.preemption import EXIT_PREEMPTED, Aborted, Preempted, StopRequest
+from sweeps.env import CAPTURED, token_from_env
 from utils.checkpoint import CheckpointError, find_checkpoint
 from utils.cli import parse_argv
 from utils.config import ConfigError, build_config
-from utils.preemption import EXIT_PREEMPTED, Aborted, Preempted, StopRequest
-from utils import sweep_env
-from utils.run_lock import RunLockedError, holder_error, run_lock
 from utils.seeding import seed_everything
 
 # Exit statuses (docs/lifecycle.md): 0 completed, 1 the run failed (sacred FAILED), 2 bad input
@@ -68,10 +68,10 @@ def folder_to_lock(config: dict[str, Any]) -> Path | None:
     if not takes_run_lock(config):
         return None
     try:
-        token = find_checkpoint(config["resume"]).parent.name if config["resume"] else sweep_env.token_from_env()
+        token = find_checkpoint(config["resume"]).parent.name if config["resume"] else token_from_env()
     except ValueError as err:  # a malformed fixed token
         raise ConfigError(str(err)) from None
-    return models_dir(config["local_results_path"], token) if token else None
+    return ResultsFolder(config["local_results_path"]).models_dir(token) if token else None
 
 
 def holder_of(resume: str) -> RunLockedError | None:
@@ -111,13 +111,12 @@ def run_experiment(config: dict[str, Any]) -> int:
     from run import run
 
     SETTINGS.CAPTURE_MODE = "sys"
-    SETTINGS.HOST_INFO.CAPTURED_ENV = sorted({*SETTINGS.HOST_INFO.CAPTURED_ENV, *sweep_env.CAPTURED})
+    SETTINGS.HOST_INFO.CAPTURED_ENV = sorted({*SETTINGS.HOST_INFO.CAPTURED_ENV, *CAPTURED})
     SETTINGS.CONFIG.READ_ONLY_CONFIG = False
     experiment = Experiment("diomix", save_git_info=False)
     experiment.captured_out_filter = apply_backspaces_and_linefeeds
     experiment.add_config(config)
-    sacred_dir = Path(config["local_results_path"]) / "sacred" / env_label(config) / config["name"]
-    experiment.observers.append(atomic_file_observer(sacred_dir))
+    experiment.observers.append(atomic_file_observer(ResultsFolder(config["local_results_path"]).sacred_dir(config)))
 
     @experiment.main
     def sacred_main(_run):

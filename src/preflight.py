@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from runs.checkpoints import has_sweep_token
+from runs.layout import ResultsFolder
 from utils.checkpoint import CheckpointError, find_checkpoint, load_state_dicts, read_checkpoint_config
 from utils.config import ConfigError, merge_resume_config
 from utils.logging import Logger, get_console_logger
@@ -229,13 +230,13 @@ def check_writable(config: dict[str, Any]) -> None:
     """Create the results folders this run writes to and write a probe file in each, so that a
     read-only folder or a full disk stops the run now, not at its first checkpoint hours later
     (or sacred, with a traceback, halfway through copying the sources)."""
-    results = Path(config["local_results_path"])
-    folders = [results, results / "sacred"]
+    results = ResultsFolder(config["local_results_path"])
+    folders = [results.root, results.sacred]
     # models/<token>/: its checkpoints, or a sweep's run lock without them (a resume's exists already)
     if not config["evaluate"] and (config["save_model"] or has_sweep_token()):
-        folders.append(results / "models")
+        folders.append(results.models)
     if config["use_tensorboard"]:
-        folders.append(results / "tb_logs")
+        folders.append(results.tb_logs)
     for folder in folders:
         blocker = not_a_folder(folder)
         if blocker:

@@ -14,13 +14,14 @@ from learners.utils import NonFiniteLossError
 from runs.builder import Run, build_run, sync_acting
 from runs.checkpoints import (check_finite_parameters, judge_update, last_checkpoint_note, load_networks,
                               load_run_checkpoint, save_run_checkpoint, supersede_newer_checkpoints, takes_run_lock)
+from runs.layout import ResultsFolder
+from runs.lock import run_lock
 from runs.names import env_label, run_token
-from utils.checkpoint import find_checkpoint
+from runs.preemption import Preempted, StopRequest
+from sweeps.env import node_info
 from utils.background import BackgroundCall
+from utils.checkpoint import find_checkpoint
 from utils.logging import Logger, get_console_logger
-from utils.preemption import Preempted, StopRequest
-from utils.run_lock import run_lock
-from utils.sweep_env import node_info
 from utils.timing import ProgressClock, format_seconds
 
 
@@ -55,7 +56,7 @@ def run(sacred_run, config: dict[str, Any]) -> dict[str, float]:
             elif config["checkpoint_path"]:
                 load_networks(job, config["checkpoint_path"], config["load_step"])
             if config["use_tensorboard"]:
-                logger.setup_tb(Path(config["local_results_path"]) / "tb_logs" / token,
+                logger.setup_tb(ResultsFolder(config["local_results_path"]).tb_dir(token),
                                 purge_step=runner.t_env or None)
             return evaluate(runner, logger, token) if config["evaluate"] else train(job)
     finally:
@@ -80,7 +81,7 @@ def train(job: Run) -> dict[str, float]:
     holds the same state as the end of that iteration in a run with a higher ``t_max`` (the
     test phase advances the test envs' seed generator). On SIGTERM / SIGINT / SIGHUP the current
     iteration ends, a checkpoint is written and Preempted raised; a second signal aborts while the
-    iteration runs, not once its checkpoint has begun (utils/preemption.py)."""
+    iteration runs, not once its checkpoint has begun (runs/preemption.py)."""
     with StopRequest() as stop:
         return train_loop(job, stop)
 
@@ -211,7 +212,7 @@ def run_test(runner, logger: Logger, token: str = "") -> dict[str, float]:
         logger.log_stat(f"test_{key}", value, runner.t_env)
     n_trace = runner.args.option_trace_episodes
     if token and n_trace > 0:
-        path = Path(runner.args.local_results_path) / "option_traces" / token / f"{runner.t_env}.csv"
+        path = ResultsFolder(runner.args.local_results_path).trace_file(token, runner.t_env)
         runner.mac.write_test_trace(batch, path, n_trace, info)
     return {key: values[-1][1] for key, values in logger.recent.items() if key.startswith("test_")}
 

@@ -15,10 +15,10 @@ a cluster, whose nodes must see this checkout and the results folder at the same
 reserves ``--cpus-per-run`` CPUs (also its ``torch_threads`` unless overridden) and
 ``--gpus-per-run`` GPUs, and checkpoints every SAVE_INTERVAL env steps unless
 ``save_model_interval`` is given. Runs whose completed record already exists are skipped (as are
-the runs of a ``--archive`` file: utils/run_archive.py; a COMPLETED record whose config names no
-run is listed on stderr as corrupt and skips nothing), and so are runs another sweep or a live run by hand is running (``tools/sweep_plan.py``); every other
+the runs of a ``--archive`` file: runs/archive.py; a COMPLETED record whose config names no
+run is listed on stderr as corrupt and skips nothing), and so are runs another sweep or a live run by hand is running (``sweeps/plan.py``); every other
 run continues from the newest complete checkpoint of its fixed token, if it has one
-(``tools/sweep_task.py``), so rerunning an interrupted sweep loses at most one checkpoint
+(``sweeps/task.py``), so rerunning an interrupted sweep loses at most one checkpoint
 interval per run. A failed try, a preempted one (exit 75) or one lost with its node is retried,
 also by resuming, up to ``--max-retries`` times (config errors, exit status 2, are not retried),
 and the failures are listed at the end.
@@ -29,20 +29,21 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import runpy
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
-from tools.sweep_plan import (Grid, RetryBook, RunSpec, SweepError, corrupt_records, expected_config, find_archived,
-                              find_completed, find_running, load_grid_file, parse_override_items, parse_seeds,
-                              spec_token)
-from tools.sweep_task import CLAIMED_ELSEWHERE, models_dir, resume_point
+from runs.archive import ArchiveError, read_archive
+from runs.layout import ResultsFolder
+from runs.preemption import EXIT_PREEMPTED
+from sweeps.plan import (Grid, RetryBook, RunSpec, SweepError, corrupt_records, expected_config, find_archived,
+                         find_completed, find_running, load_grid_file, parse_override_items, parse_seeds, spec_token)
+from sweeps.task import CLAIMED_ELSEWHERE, resume_point
 from utils.config import ConfigError
-from utils.run_archive import ArchiveError, read_archive
-from utils.preemption import EXIT_PREEMPTED
 
-SRC = Path(__file__).resolve().parent
+BOOTSTRAP = Path(__file__).resolve().parent / "bootstrap.py"
 PROGRESS_EVERY_S = 30.0
 CONFIG_ERROR = 2
 # Env steps between a sweep run's checkpoints: the largest full-buffer checkpoint we measured
@@ -124,12 +125,11 @@ def with_execution_defaults(spec: RunSpec, cpus_per_run: float) -> RunSpec:
     return RunSpec(spec.alg, spec.env, spec.seed, tuple(sorted(overrides.items())), spec.tags)
 
 
-def remote_job(src: str, job: dict[str, Any]) -> dict[str, Any]:
-    """Body of a Ray task, shipped by value: put ``src/`` (the same path on every node) on the
-    worker's path, then run the spec (tools.sweep_task.run_job)."""
-    if src not in sys.path:
-        sys.path.insert(0, src)
-    from tools.sweep_task import run_job
+def remote_job(bootstrap: str, job: dict[str, Any]) -> dict[str, Any]:
+    """Body of a Ray task, shipped by value: make ``src/`` (the same path on every node) importable
+    on the worker (``bootstrap``: src/bootstrap.py), then run the spec (sweeps.task.run_job)."""
+    runpy.run_path(bootstrap)
+    from sweeps.task import run_job  # importable only once the bootstrap ran
 
     return run_job(job)
 
@@ -138,7 +138,7 @@ def job_of(spec: RunSpec, config: dict[str, Any]) -> dict[str, Any]:
     """What the task of ``spec`` needs, as plain data, with the results folder made absolute
     (a Ray worker's working directory is not this one)."""
     config = {**config, "local_results_path": str(Path(config["local_results_path"]).resolve())}
-    log = Path(config["local_results_path"]) / "sweep_logs" / f"{spec.key}.log"
+    log = ResultsFolder(config["local_results_path"]).sweep_log(spec.key)
     return {"key": spec.key, "argv": spec.argv(), "cwd": os.getcwd(), "log": str(log), "config": config,
             "token": spec_token(spec, config)}
 
@@ -184,8 +184,8 @@ def drive(book: RetryBook, configs: dict[str, dict[str, Any]], args: argparse.Na
     """Keep as many runs in flight as the cluster's CPUs/GPUs fit, until the book is finished."""
     import ray
 
-    # Ship the task's code by value: Ray workers cannot import this module (src/ is not on
-    # their path until remote_job puts it there).
+    # Ship the task's code by value: Ray workers cannot import this module (src/ is not importable
+    # there until remote_job runs the bootstrap).
     module = sys.modules[remote_job.__module__]
     if module.__name__ != "__main__":
         ray.cloudpickle.register_pickle_by_value(module)
@@ -211,7 +211,7 @@ def loop(book: RetryBook, configs: dict[str, dict[str, Any]], args: argparse.Nam
     while not book.finished:
         parallel = slots(ray.cluster_resources(), args.cpus_per_run, args.gpus_per_run)
         while len(in_flight) < parallel and (spec := book.start_next()) is not None:
-            in_flight[remote.remote(str(SRC), job_of(spec, configs[spec.key]))] = spec.key
+            in_flight[remote.remote(str(BOOTSTRAP), job_of(spec, configs[spec.key]))] = spec.key
             print(f"[sweep] start {spec.label()} (try {book.attempts[spec.key].tries}, key {spec.key})", flush=True)
         ready, _ = ray.wait(list(in_flight), num_returns=1, timeout=PROGRESS_EVERY_S)
         for ref in ready:
@@ -227,7 +227,7 @@ def report(book: RetryBook, key: str, ref: Any, config: dict[str, Any]) -> None:
     import ray
 
     label = book.attempts[key].spec.label()
-    log = Path(config["local_results_path"]) / "sweep_logs" / f"{key}.log"
+    log = ResultsFolder(config["local_results_path"]).sweep_log(key)
     try:
         result = ray.get(ref)
     except ray.exceptions.RayError as err:  # the worker or its node died: the run is resumed
@@ -261,7 +261,8 @@ def dry_run_state(spec: RunSpec, config: dict[str, Any], completed: dict[str, st
         return f"completed {completed[spec.key]}"
     if spec.key in running:
         return f"running elsewhere {running[spec.key]}"
-    resume = resume_point(models_dir(config, spec_token(spec, config)), config["t_max"])
+    resume = resume_point(ResultsFolder(config["local_results_path"]).models_dir(spec_token(spec, config)),
+                          config["t_max"])
     return f"to run: resume from t_env {resume.name} ({resume})" if resume else "to run from scratch"
 
 

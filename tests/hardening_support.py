@@ -14,7 +14,8 @@ from typing import Iterator
 
 import pytest
 
-SRC = Path(__file__).resolve().parents[1] / "src"
+# What a helper process (python -c) runs first, by its path, to import the project (src/bootstrap.py).
+BOOTSTRAP = Path(__file__).resolve().parents[1] / "src" / "bootstrap.py"
 
 
 @contextmanager
@@ -53,10 +54,10 @@ def wait_for(path: Path, timeout_s: float = 60) -> bool:
 
 
 LOCK_HOLDER = """
-import sys, time
-sys.path.insert(0, sys.argv[1])
+import runpy, sys, time
+runpy.run_path(sys.argv[1])
 from pathlib import Path
-from utils.run_lock import run_lock
+from runs.lock import run_lock
 
 with run_lock(Path(sys.argv[2])):
     Path(sys.argv[3]).touch()
@@ -67,7 +68,7 @@ with run_lock(Path(sys.argv[2])):
 def start_lock_holder(models: Path, tmp_path: Path) -> subprocess.Popen:
     """Another process that holds the lock of ``models`` until it is killed."""
     ready = tmp_path / "holding"
-    proc = subprocess.Popen([sys.executable, "-c", LOCK_HOLDER, str(SRC), str(models), str(ready)])
+    proc = subprocess.Popen([sys.executable, "-c", LOCK_HOLDER, str(BOOTSTRAP), str(models), str(ready)])
     assert wait_for(ready), "the holder never took the lock"
     return proc
 
@@ -83,8 +84,8 @@ class Payload:
 
 
 SLOW_WRITER = """
-import sys, time
-sys.path.insert(0, sys.argv[1])
+import runpy, sys, time
+runpy.run_path(sys.argv[1])
 from pathlib import Path
 from utils.checkpoint import write_checkpoint_dir
 
@@ -100,7 +101,7 @@ write_checkpoint_dir(Path(sys.argv[2]), int(sys.argv[3]), slow, keep=3)
 def sigkill_mid_checkpoint(models: Path, t_env: int, tmp_path: Path) -> None:
     """Start a process that writes checkpoint ``t_env`` of ``models`` and SIGKILL it mid-write."""
     started = tmp_path / "writing"
-    proc = subprocess.Popen([sys.executable, "-c", SLOW_WRITER, str(SRC), str(models), str(t_env), str(started)])
+    proc = subprocess.Popen([sys.executable, "-c", SLOW_WRITER, str(BOOTSTRAP), str(models), str(t_env), str(started)])
     wait_for(started)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()

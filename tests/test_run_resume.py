@@ -15,15 +15,15 @@ from pathlib import Path
 import pytest
 import sacred.run
 
+from hardening_support import BOOTSTRAP, start_lock_holder
+from main import main
 import preflight
 import run as run_module
+from runs.builder import LoopState
 import runs.checkpoints as run_checkpoints
-from hardening_support import SRC, start_lock_holder
-from main import main
+from sweeps.env import TOKEN_VAR
 from test_hardening import COUNTING, sacred_runs, trained
 from utils.checkpoint import CheckpointError, checkpoint_steps, find_checkpoint
-from runs.builder import LoopState
-from utils.sweep_env import TOKEN_VAR
 
 WITH_TB = [*COUNTING, "use_tensorboard=True"]
 
@@ -91,9 +91,9 @@ def test_a_refused_second_writer_leaves_the_live_runs_files_byte_for_byte(tmp_pa
 
 
 HOLDER_OF = """
-import sys
-sys.path.insert(0, sys.argv[1])
-from utils.run_lock import holder_error
+import runpy, sys
+runpy.run_path(sys.argv[1])
+from runs.lock import holder_error
 print(holder_error(sys.argv[2]))
 """
 
@@ -108,7 +108,7 @@ def test_a_sweep_run_without_save_model_holds_its_lock_and_a_second_one_is_refus
 
     def collect_and_ask_another_process(job):  # what a second process sees while the run lives
         if not seen:
-            seen.append(subprocess.run([sys.executable, "-c", HOLDER_OF, str(SRC), str(models)],
+            seen.append(subprocess.run([sys.executable, "-c", HOLDER_OF, str(BOOTSTRAP), str(models)],
                                        capture_output=True, text=True, check=True).stdout)
         collect(job)
 

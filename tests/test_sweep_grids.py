@@ -4,8 +4,8 @@ from collections import defaultdict
 
 import pytest
 
+from sweeps.plan import expected_config, load_grid_file
 from test_configs import ENV_ROWS
-from tools.sweep_plan import expected_config, load_grid_file
 from utils.config import CONFIG_DIR
 
 GRIDS = sorted((CONFIG_DIR / "sweeps").glob("*.yaml"))
@@ -73,8 +73,8 @@ def test_the_option_studies_run_their_figures_rows_at_500k(study, figure):
 def test_the_committed_archives_still_hold_their_grids_baseline_runs(figure, tmp_path):
     """Archived by code that lacked keys added since (option_target, kl_grad_scale, log_diagnostics):
     QMIX, VDN and LDSA, which these keys leave as they were, still count as done."""
-    from tools.sweep_plan import find_archived
-    from utils.run_archive import read_archive
+    from sweeps.plan import find_archived
+    from runs.archive import read_archive
 
     grid = load_grid_file(CONFIG_DIR / "sweeps" / f"{figure}.yaml")
     grid.overrides["local_results_path"] = str(tmp_path)
@@ -82,3 +82,4 @@ def test_the_committed_archives_still_hold_their_grids_baseline_runs(figure, tmp
     configs = {s.key: expected_config(s) for s in baselines}
     archived = read_archive(CONFIG_DIR.parent / "docs" / "results" / f"{figure}.json")
     assert set(find_archived(baselines, configs, archived)) == set(configs) and len(configs) == 3 * len(grid.envs) * 3
+

@@ -5,7 +5,7 @@ from pathlib import Path
 from typing import Any
 
 from components.episode_buffer import EpisodeBatch
-from utils.option_analytics import action_names, batch_option_stats, write_action_names, write_trace
+from controllers.option_analytics import action_names, batch_option_stats, write_action_names, write_trace
 
 
 class OptionTestStats:
@@ -18,7 +18,7 @@ class OptionTestStats:
     n_options: int
 
     def test_stats(self, batch: EpisodeBatch, env_info: dict[str, Any]) -> dict[str, float]:
-        """``option_*`` statistics (utils/option_analytics.py) of a test phase's episodes."""
+        """``option_*`` statistics (controllers/option_analytics.py) of a test phase's episodes."""
         return batch_option_stats(batch, self.executing_option_field, self.n_options, env_info["n_actions"],
                                   self.first_policy_step)
 

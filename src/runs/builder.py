@@ -17,7 +17,7 @@ from components.scheme import build_scheme
 from controllers import REGISTRY as mac_registry
 from learners import REGISTRY as learner_registry
 from runners import REGISTRY as runner_registry
-from runs.names import models_dir
+from runs.layout import ResultsFolder
 from utils.logging import Logger
 
 # The env's sizes, added to the config's args; a checkpoint's config.json leaves them out.
@@ -57,7 +57,8 @@ class Run:
 
     @property
     def models_dir(self) -> Path:
-        return models_dir(self.args.local_results_path, self.token)
+        """Its checkpoints and its lock (runs/layout.py)."""
+        return ResultsFolder(self.args.local_results_path).models_dir(self.token)
 
 
 def build_run(config: dict[str, Any], logger: Logger, token: str) -> Run:

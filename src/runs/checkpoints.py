@@ -23,11 +23,12 @@ from typing import Any
 import torch
 
 from runs.builder import ENV_SIZES, LoopState, Run
+from runs.layout import MODELS, ResultsFolder
+from sweeps.env import TOKEN_VAR
 from utils.checkpoint import (CheckpointError, checkpoint_steps, complete_steps, find_checkpoint, load_state_dicts,
                               save_state_dicts, verify_file, write_checkpoint_dir)
 from utils.logging import get_console_logger
 from utils.rng import global_rng_state, set_global_rng_state
-from utils.sweep_env import TOKEN_VAR
 
 # The largest |value| of a network tensor in a good checkpoint. Networks start at O(1)
 # (orthogonal init) and an Adam / RMSprop step moves a weight by about lr (RMSprop: at most
@@ -214,7 +215,7 @@ def takes_run_lock(config: dict[str, Any]) -> bool:
 
 
 def has_sweep_token() -> bool:
-    """Whether a sweep fixed this run's token (utils/sweep_env.py). Only whether one is set: main.py
+    """Whether a sweep fixed this run's token (sweeps/env.py). Only whether one is set: main.py
     checks that it is a valid folder name where it can refuse one (exit 2)."""
     return bool(os.environ.get(TOKEN_VAR))
 
@@ -228,13 +229,13 @@ def resumed_results_path(resume: str, checkpoint: Path, local_results_path: str)
     the folder the path ``resume`` is in, with a warning naming both. Raises CheckpointError when
     neither ``resume`` nor the checkpoint lies in a ``<results>/models/<token>/`` folder."""
     folder = checkpoint.parent
-    given = Path(local_results_path) / "models" / folder.name
+    given = ResultsFolder(local_results_path).models_dir(folder.name)
     if given.is_dir() and os.path.samefile(given, folder):
         return local_results_path
     named = Path(os.path.abspath(resume))  # as written: a symlinked models/ keeps its results folder
     named_folder = named.parent if named.is_dir() and os.path.samefile(named, checkpoint) else named
     for candidate in (named_folder, folder):
-        if candidate.parent.name == "models":
+        if candidate.parent.name == MODELS:
             results = candidate.parent.parent
             get_console_logger().warning(
                 f"resume: {checkpoint} is in the results folder {results}, not under local_results_path "

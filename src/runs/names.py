@@ -1,12 +1,12 @@
-"""The names of a run's folders: the env label of results/sacred/, the run token and its models folder."""
+"""The names of a run: its env label (the folder of its sacred records) and its token (the folder
+of its checkpoints, TensorBoard events and option traces: runs/layout.py)."""
 from __future__ import annotations
 
 import os
 from datetime import datetime
-from pathlib import Path
 from typing import Any
 
-from utils.sweep_env import token_from_env
+from sweeps.env import token_from_env
 
 
 def env_label(config: dict[str, Any]) -> str:
@@ -19,15 +19,11 @@ def run_token(config: dict[str, Any], sacred_run) -> str:
     """The run's name under models/, tb_logs/ and option_traces/: alg, env, seed, start time,
     and the sacred run id (``_p<pid>`` without sacred), so that runs of one sweep that start in
     the same second never share a directory (their sacred ids differ within their results path).
-    A sweep fixes the token of each run it launches (utils/sweep_env.py), to find it again."""
+    A sweep fixes the token of each run it launches (sweeps/env.py; sweeps/plan.py ``spec_token``),
+    to find it again."""
     fixed = token_from_env()
     if fixed:
         return fixed
     run_id = getattr(sacred_run, "_id", None)
     suffix = f"r{run_id}" if run_id is not None else f"p{os.getpid()}"
     return f"{config['name']}_{env_label(config)}_seed{config['seed']}_{datetime.now():%Y-%m-%d_%H-%M-%S}_{suffix}"
-
-
-def models_dir(local_results_path: str | Path, token: str) -> Path:
-    """``<local_results_path>/models/<token>``: the run's checkpoints and its lock (utils/run_lock.py)."""
-    return Path(local_results_path) / "models" / token

@@ -14,14 +14,13 @@ from half a grid's traces.
 from __future__ import annotations
 
 import argparse
+import runpy
 import sys
 from pathlib import Path
 
-# Run as a script, this file's folder heads sys.path; the project's modules live one level up.
-SRC_DIR = Path(__file__).resolve().parents[1]
-if str(SRC_DIR) not in sys.path:
-    sys.path.insert(0, str(SRC_DIR))
+runpy.run_path(str(Path(__file__).resolve().parents[1] / "bootstrap.py"))  # src/ importable: src/bootstrap.py
 
+from runs.layout import ResultsFolder  # noqa: E402
 from utils.trace_archive import (TraceArchiveError, TraceEntry, TraceFileError, read_action_names,  # noqa: E402
                                  read_trace_archive, read_trace_csv, uncovered_action, write_trace_archive)
 
@@ -38,7 +37,7 @@ def trace_files(token_dir: Path) -> dict[int, Path]:
 def select_traces(results: Path, runs: list[str], steps: str) -> dict[str, dict[int, Path]]:
     """token -> {t_env: CSV} of the traces to archive: every token under ``results/option_traces``
     (or those of ``runs``), each with only its largest t_env when ``steps`` is ``last``."""
-    root = results / "option_traces"
+    root = ResultsFolder(results).option_traces
     available = sorted(p.name for p in root.iterdir() if p.is_dir()) if root.is_dir() else []
     unknown = [token for token in runs if token not in available]
     if unknown:

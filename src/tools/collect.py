@@ -14,14 +14,14 @@ phases (default 1); ``summary.md`` holds it as a Markdown table, the tables of d
 (``tools/summary_table.py``). Only COMPLETED training runs count (no ``evaluate=True`` records);
 where one seed of a variant completed more than once, the newest record is kept, as it is of
 records of one run token (a run continued to a larger ``t_max``). A resumed run's metrics are led by
-those of the runs it continues, up to its checkpoint (``utils.run_records.with_predecessors``). The records that do not count are
+those of the runs it continues, up to its checkpoint (``runs.records.with_predecessors``). The records that do not count are
 listed by status on stderr, a RUNNING record whose heartbeat stopped more than ``--dead-after``
 minutes ago (killed: SIGKILL, the OOM killer, a lost node) as DEAD, apart from the live ones. A
 COMPLETED record is never counted in part: one whose config names no run, or whose metrics (or
 those of a run it continues) are unreadable, of unequal lengths, or not numbers, or whose
 predecessor is gone, is listed as ``not counted: corrupt <run>: <file>: <what>``.
 
-With ``--archive FILE`` (``utils/run_archive.py``) the runs FILE holds count as collected too, and
+With ``--archive FILE`` (``runs/archive.py``) the runs FILE holds count as collected too, and
 FILE is rewritten to hold every run counted (their ``test_*`` and ``diag_*`` metrics): a grid that spans
 machines which do not keep their results folder grows its archive session by session, and the
 figures and tables come from the archive alone (``--results`` may then hold no runs). An archive
@@ -38,6 +38,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import runpy
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -45,17 +46,15 @@ from typing import Any
 
 import numpy as np
 
-# Run as a script, this file's folder heads sys.path; the project's modules live one level up.
-SRC_DIR = Path(__file__).resolve().parents[1]
-if str(SRC_DIR) not in sys.path:
-    sys.path.insert(0, str(SRC_DIR))
+runpy.run_path(str(Path(__file__).resolve().parents[1] / "bootstrap.py"))  # src/ importable: src/bootstrap.py
 
+from runs.archive import ArchiveError, ArchivedRun, read_archive, write_archive  # noqa: E402
+from runs.layout import ResultsFolder  # noqa: E402
 from runs.names import env_label  # noqa: E402
+from runs.records import (STALE_AFTER_S, RecordError, read_config, read_json, read_metrics,  # noqa: E402
+                          record_status, record_token, utc_now, with_predecessors)
+from sweeps.plan import SweepError, parse_override_items  # noqa: E402
 from tools.summary_table import markdown_table  # noqa: E402
-from tools.sweep_plan import SweepError, parse_override_items  # noqa: E402
-from utils.run_archive import ArchiveError, ArchivedRun, read_archive, write_archive  # noqa: E402
-from utils.run_records import (STALE_AFTER_S, RecordError, read_config, read_json, read_metrics,  # noqa: E402
-                                record_status, record_token, utc_now, with_predecessors)
 
 TIDY_COLUMNS = ["alg", "env", "map", "seed", "t_env", "metric", "value", "run"]
 # Keys that never make a variant: identity columns, and keys that say where/how a run executed.
@@ -96,16 +95,17 @@ class Record:
 def read_records(results: Path, stale_after_s: float = STALE_AFTER_S) -> tuple[list[Record], dict[str, list[str]],
                                                                              dict[str, str]]:
     """Every COMPLETED, non-evaluation sacred run under ``results/sacred/*/*/<id>/``; the run dirs
-    of the other records by status (``utils.run_records.record_status``: DEAD for a RUNNING record
+    of the other records by status (``runs.records.record_status``: DEAD for a RUNNING record
     without a heartbeat for ``stale_after_s``; UNREADABLE for a run.json that cannot be read); and
     ``{run dir: why}`` of the COMPLETED records that cannot be counted whole (``completed_record``)."""
     records = []
     others: dict[str, list[str]] = {}
     corrupt: dict[str, str] = {}
     now = utc_now()
-    for run_json in sorted(Path(results).glob("sacred/*/*/*/run.json")):
+    folder = ResultsFolder(results)
+    for run_json in folder.sacred_run_files():
         run_dir = run_json.parent
-        rel = run_dir.relative_to(Path(results) / "sacred").as_posix()
+        rel = run_dir.relative_to(folder.sacred).as_posix()
         try:
             run = json.loads(run_json.read_text())
             status = record_status(run, now, stale_after_s)
@@ -176,7 +176,7 @@ def newest_per_token(records: list[Record]) -> list[Record]:
 def variant_keys(records: list[Record], extra: list[str] = ()) -> list[str]:
     """Config keys whose value differs within some (alg, env, map) group, plus ``extra``. A run
     recorded before a key existed (its config lacks it) differs from none: as a sweep matches
-    records (``tools.sweep_plan.configs_agree``), only the keys both configs have count."""
+    records (``sweeps.plan.configs_agree``), only the keys both configs have count."""
     groups: dict[tuple, list[dict]] = {}
     for record in records:
         groups.setdefault(record.identity, []).append(record.flat_config)
@@ -315,7 +315,7 @@ def main(argv: list[str] | None = None) -> int:
     if corrupt:
         print(describe_corrupt(corrupt), file=sys.stderr)
     if not records and not archived:
-        print(f"no completed runs under {args.results / 'sacred'}" + (f" of envs {args.envs}" if envs else "")
+        print(f"no completed runs under {ResultsFolder(args.results).sacred}" + (f" of envs {args.envs}" if envs else "")
               + (f" with {', '.join(args.where)}" if where else "")
               + (f" or in {args.archive}" if args.archive else ""), file=sys.stderr)
         return 1

@@ -12,18 +12,16 @@ has a row per multiple of ``--every`` env steps: each metric's value logged near
 from __future__ import annotations
 
 import argparse
+import runpy
 import sys
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-# Run as a script, this file's folder heads sys.path; the project's modules live one level up.
-SRC_DIR = Path(__file__).resolve().parents[1]
-if str(SRC_DIR) not in sys.path:
-    sys.path.insert(0, str(SRC_DIR))
+runpy.run_path(str(Path(__file__).resolve().parents[1] / "bootstrap.py"))  # src/ importable: src/bootstrap.py
 
-from utils.run_archive import ArchiveError, ArchivedRun, read_archive  # noqa: E402
+from runs.archive import ArchiveError, ArchivedRun, read_archive  # noqa: E402
 
 
 def config_value(config: dict[str, Any], key: str) -> Any:

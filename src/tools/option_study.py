@@ -20,18 +20,16 @@ are scored against the same best returns and printed beside, never picked here.
 from __future__ import annotations
 
 import argparse
+import runpy
 import sys
 from pathlib import Path
 from typing import Any
 
-# Run as a script, this file's folder heads sys.path; the project's modules live one level up.
-SRC_DIR = Path(__file__).resolve().parents[1]
-if str(SRC_DIR) not in sys.path:
-    sys.path.insert(0, str(SRC_DIR))
+runpy.run_path(str(Path(__file__).resolve().parents[1] / "bootstrap.py"))  # src/ importable: src/bootstrap.py
 
+from runs.archive import ArchiveError  # noqa: E402
+from sweeps.plan import SweepError, parse_seeds  # noqa: E402
 from tools.collect import Record, archived_records, latest_per_seed, summarise  # noqa: E402
-from tools.sweep_plan import SweepError, parse_seeds  # noqa: E402
-from utils.run_archive import ArchiveError  # noqa: E402
 
 CELL_KEYS = ["kappa", "beta_lambda", "option_target"]
 METRICS = {"test_return": "test_return_mean", "test_won": "test_won_mean", "switch": "test_option_switch_rate",

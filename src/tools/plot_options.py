@@ -1,4 +1,4 @@
-"""Draw the paper's option figures from a trace CSV written by a test phase (utils/option_analytics),
+"""Draw the paper's option figures from a trace CSV written by a test phase (controllers/option_analytics),
 or from a trace archive's entry (utils/trace_archive.py, filled by tools/archive_traces.py).
 
     python src/tools/plot_options.py results/option_traces/<token>/<t_env>.csv [--episode 0] [--out DIR]
@@ -18,6 +18,7 @@ does not hold exits with status 2.
 from __future__ import annotations
 
 import argparse
+import runpy
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,10 +29,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
-# Run as a script, this file's folder heads sys.path; the project's modules live one level up.
-SRC_DIR = Path(__file__).resolve().parents[1]
-if str(SRC_DIR) not in sys.path:
-    sys.path.insert(0, str(SRC_DIR))
+runpy.run_path(str(Path(__file__).resolve().parents[1] / "bootstrap.py"))  # src/ importable: src/bootstrap.py
 
 from utils.trace_archive import (Row, TraceArchiveError, TraceEntry, TraceFileError, read_action_names,  # noqa: E402
                                  read_trace_archive, read_trace_csv, trace_rows, uncovered_action)

@@ -5,7 +5,7 @@
 
 A seed *holds* when one of its test phases reaches a win rate of ``--target`` within ``--within``
 wall-clock seconds of the run's start (sacred's start_time to the phase's timestamp, both kept in
-the archive: ``utils.run_archive.DATED_METRIC``) and the mean of its last ``--last`` test phases is
+the archive: ``runs.archive.DATED_METRIC``) and the mean of its last ``--last`` test phases is
 at least ``--mean``. The check holds when at least ``--need`` of the chosen seeds hold. Prints a
 markdown table, one row per seed, then the verdict; a seed that is missing or whose phases carry
 no timestamps (a resumed run's joined curve) counts as not holding, and is named.
@@ -13,17 +13,15 @@ no timestamps (a resumed run's joined curve) counts as not holding, and is named
 from __future__ import annotations
 
 import argparse
+import runpy
 import sys
 from datetime import datetime
 from pathlib import Path
 
-# Run as a script, this file's folder heads sys.path; the project's modules live one level up.
-SRC_DIR = Path(__file__).resolve().parents[1]
-if str(SRC_DIR) not in sys.path:
-    sys.path.insert(0, str(SRC_DIR))
+runpy.run_path(str(Path(__file__).resolve().parents[1] / "bootstrap.py"))  # src/ importable: src/bootstrap.py
 
-from tools.sweep_plan import SweepError, parse_seeds  # noqa: E402
-from utils.run_archive import DATED_METRIC, ArchiveError, ArchivedRun, read_archive  # noqa: E402
+from runs.archive import DATED_METRIC, ArchiveError, ArchivedRun, read_archive  # noqa: E402
+from sweeps.plan import SweepError, parse_seeds  # noqa: E402
 
 WON = "test_won_mean"
 COLUMNS = ["seed", "first phase >= target", "wall at that phase", "best phase", "mean of last phases",

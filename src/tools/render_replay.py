@@ -18,16 +18,14 @@ from __future__ import annotations
 
 import argparse
 import math
+import runpy
 import sys
 from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-# Run as a script, this file's folder heads sys.path; the project's modules live one level up.
-SRC_DIR = Path(__file__).resolve().parents[1]
-if str(SRC_DIR) not in sys.path:
-    sys.path.insert(0, str(SRC_DIR))
+runpy.run_path(str(Path(__file__).resolve().parents[1] / "bootstrap.py"))  # src/ importable: src/bootstrap.py
 
 import matplotlib  # noqa: E402
 
@@ -47,8 +45,8 @@ from tools.plot_options import option_colours  # noqa: E402
 from utils.checkpoint import CheckpointError  # noqa: E402
 from utils.cli import parse_argv  # noqa: E402
 from utils.config import ConfigError, build_config  # noqa: E402
-from utils.seeding import seed_everything  # noqa: E402
 from utils.logging import Logger, get_console_logger  # noqa: E402
+from utils.seeding import seed_everything  # noqa: E402
 
 AGENTS_PER_LINE = 4
 LINE_PX = 18

@@ -23,21 +23,19 @@ from __future__ import annotations
 
 import argparse
 import itertools
+import runpy
 import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-# Run as a script, this file's folder heads sys.path; the project's modules live one level up.
-SRC_DIR = Path(__file__).resolve().parents[1]
-if str(SRC_DIR) not in sys.path:
-    sys.path.insert(0, str(SRC_DIR))
+runpy.run_path(str(Path(__file__).resolve().parents[1] / "bootstrap.py"))  # src/ importable: src/bootstrap.py
 
+from runs.archive import ArchiveError  # noqa: E402
 from runs.names import env_label  # noqa: E402
+from sweeps.plan import SweepError, parse_seeds  # noqa: E402
 from tools.collect import Record, archived_records, latest_per_seed  # noqa: E402
-from tools.sweep_plan import SweepError, parse_seeds  # noqa: E402
-from utils.run_archive import ArchiveError  # noqa: E402
 
 COLUMNS = ["map", "alg", "value", "seeds", "final per seed", "mean", "95 % interval"]
 

@@ -1,4 +1,4 @@
-"""What the committed JSON archives (runs: utils/run_archive.py, option traces:
+"""What the committed JSON archives (runs: runs/archive.py, option traces:
 utils/trace_archive.py) share: a ``{"format", "version", <list>}`` file, read with its header
 checked, written atomically with one entry per line."""
 from __future__ import annotations

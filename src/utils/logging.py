@@ -41,7 +41,7 @@ CONSOLE_METRICS = ("compact", "all")
 # The compact block's stats (``console_metrics: compact``), in order, with their labels; a block
 # shows those logged since the last one: the return and win rate (where the env reports one) of
 # the training and the test episodes, the loss, epsilon, and, from controllers that execute
-# options (utils/option_analytics.py), the test episodes' option switch rate and mean duration.
+# options (controllers/option_analytics.py), the test episodes' option switch rate and mean duration.
 COMPACT_STATS: tuple[tuple[str, str], ...] = (
     ("return_mean", "return"),
     ("test_return_mean", "test return"),

@@ -3,7 +3,7 @@
 A test phase of a run with ``option_trace_episodes=n`` writes its first n greedy episodes to
 ``<local_results_path>/option_traces/<token>/<t_env>.csv`` (columns ``TRACE_COLUMNS``, one row per
 filled step and agent) and the env's action names to ``action_names.json`` beside them
-(utils/option_analytics.py). A results folder that is not kept between sessions takes figures 4
+(controllers/option_analytics.py). A results folder that is not kept between sessions takes figures 4
 and 5 with it; the archive keeps what they are drawn from (``tools/archive_traces.py`` fills it,
 ``tools/plot_options.py --archive`` draws from it). JSON only: an archive is data, never code
 (nothing here unpickles).
@@ -31,7 +31,7 @@ from utils.json_archive import read_entries, write_entries
 FORMAT = "diomix option trace archive"
 VERSION = 1
 INT_COLUMNS = ("episode", "t", "agent", "option", "action")
-# utils/option_analytics.TRACE_COLUMNS, not imported from there: that module pulls in torch, which
+# controllers/option_analytics.TRACE_COLUMNS, not imported from there: that module pulls in torch, which
 # the plot and archive tools do not otherwise need (tests/utils/test_trace_archive.py checks they agree).
 TRACE_COLUMNS = (*INT_COLUMNS, "reward")
 

@@ -6,8 +6,8 @@ from datetime import timedelta
 
 import pytest
 
+from runs.records import utc_now
 from tools.collect import main
-from utils.run_records import utc_now
 
 SMAX_ARGS = {"map_name": "3m", "reward_scale": 10.0}
 

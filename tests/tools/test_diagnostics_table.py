@@ -1,5 +1,5 @@
+from runs.archive import ArchivedRun, write_archive
 from tools.diagnostics_table import main
-from utils.run_archive import ArchivedRun, write_archive
 
 
 def test_one_table_per_run_nearest_values_and_filters(tmp_path, capsys):

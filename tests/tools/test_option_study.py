@@ -1,7 +1,7 @@
 import pytest
 
+from runs.archive import ArchivedRun, write_archive
 from tools.option_study import main
-from utils.run_archive import ArchivedRun, write_archive
 
 
 def a_run(env, map_name, seed, kappa, beta_lambda, returns, switch, target="stored"):

@@ -1,6 +1,6 @@
 """The quick start's check: a 90 % phase within the wall-clock limit and a high last-3 mean, per seed."""
+from runs.archive import ArchivedRun, write_archive
 from tools.quick_start_check import main
-from utils.run_archive import ArchivedRun, write_archive
 
 START = "2026-12-22T11:00:00"
 

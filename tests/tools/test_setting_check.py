@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
+from runs.archive import ArchivedRun, write_archive
 from tools.setting_check import bootstrap_interval, main
-from utils.run_archive import ArchivedRun, write_archive
 
 
 def a_run(alg, seed, finals, version=None, map_name="2s3z"):

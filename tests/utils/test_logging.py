@@ -6,9 +6,9 @@ import sys
 import pytest
 import torch
 
+from controllers.option_analytics import option_stats
 from hardening_support import fill_disk, mounted_tmpfs
 from utils.logging import COMPACT_STATS, Logger, get_console_logger
-from utils.option_analytics import option_stats
 
 
 def test_console_follows_the_current_stderr(monkeypatch):

@@ -18,7 +18,7 @@ def an_entry(run=TOKEN, t_env=100, reward=0.5):
 
 
 def test_the_trace_columns_are_those_the_test_phase_writes():
-    from utils.option_analytics import TRACE_COLUMNS as WRITTEN
+    from controllers.option_analytics import TRACE_COLUMNS as WRITTEN
     assert TRACE_COLUMNS == WRITTEN
 
 

@@ -1,19 +1,31 @@
 """Start positions and unit types of a reset: the standard layout and SMAX's SMACv2 generators."""
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
+from envs.smax.scenarios import Scenario
 from envs.smax.streams import RNG, uniform
-
-if TYPE_CHECKING:
-    from envs.smax.world import SMAXWorld
 
 N_UNIT_TYPES = 6
 
 
-def reset_layout(world: SMAXWorld, rng: RNG, batch_size: int) -> tuple[np.ndarray, np.ndarray]:
+class SpawnWorld(Protocol):
+    """What a reset's layout reads of the world it spawns (an ``envs.smax.world.SMAXWorld``, which
+    imports this module: naming the class here would make the two modules import each other)."""
+
+    scenario: Scenario
+    num_allies: int
+    num_enemies: int
+    num_units: int
+    map_width: float
+    map_height: float
+    team: np.ndarray  # [N] bool, True for enemies
+    jaxmarl_002: bool
+
+
+def reset_layout(world: SpawnWorld, rng: RNG, batch_size: int) -> tuple[np.ndarray, np.ndarray]:
     """``(positions [B, N, 2] float32, types [B, N] int64)`` before the reset's push pass.
 
     Draws per env, in this order: positions (one block), then unit types (SMACv2 maps only).
@@ -30,7 +42,7 @@ def reset_layout(world: SMAXWorld, rng: RNG, batch_size: int) -> tuple[np.ndarra
     return positions, types
 
 
-def _standard(world: SMAXWorld, rng: RNG, batch_size: int) -> np.ndarray:
+def _standard(world: SpawnWorld, rng: RNG, batch_size: int) -> np.ndarray:
     """Allies around (W/4, H/2), enemies around (3W/4, H/2), each coordinate + U(-2, 2).
 
     jaxmarl 0.0.2 fixes the centres at (8, 16) and (24, 16), those of a 32 x 32 map, whatever
@@ -41,7 +53,7 @@ def _standard(world: SMAXWorld, rng: RNG, batch_size: int) -> np.ndarray:
     return (centres + noise).astype(np.float32)
 
 
-def _surround_or_reflect(world: SMAXWorld, rng: RNG, batch_size: int) -> np.ndarray:
+def _surround_or_reflect(world: SpawnWorld, rng: RNG, batch_size: int) -> np.ndarray:
     """SMACv2 ``SurroundAndReflectPositionDistribution``; each layout with probability 1/2.
 
     Reflect: allies uniform in [0, W/2] x [0, H]; enemy k < n_allies mirrors ally k to
@@ -79,7 +91,7 @@ def _surround_or_reflect(world: SMAXWorld, rng: RNG, batch_size: int) -> np.ndar
     return np.where(use_surround[:, None, None], surround, reflect).astype(np.float32)
 
 
-def _mirrored_uniform_types(world: SMAXWorld, rng: RNG, batch_size: int) -> np.ndarray:
+def _mirrored_uniform_types(world: SpawnWorld, rng: RNG, batch_size: int) -> np.ndarray:
     """SMACv2 ``UniformUnitTypeDistribution``: allies uniform over the 6 types, the first
     min(n_allies, n_enemies) enemies copy them; extra enemies stay marines (JaxMARL discards
     their random draw)."""

@@ -6,13 +6,13 @@ from contextlib import contextmanager
 
 import pytest
 
+from runs.layout import ResultsFolder
+from runs.lock import holder_error, run_lock
+from sweeps.env import NODE_ID_VAR, NODE_IP_VAR, TOKEN_VAR, node_info, token_from_env
+from sweeps.plan import Grid, expected_config, find_completed, find_running, spec_token
+from sweeps.task import CLAIMED_ELSEWHERE, COMPLETED_ELSEWHERE, resume_point, run_job
 from test_sweep_plan import write_record
-from tools.sweep_plan import Grid, expected_config, find_completed, find_running, spec_token
-from tools.sweep_task import (CLAIMED_ELSEWHERE, COMPLETED_ELSEWHERE, claim_dir, lock_holder, models_dir,
-                              resume_point, run_job)
 from utils.checkpoint import write_checkpoint_dir
-from utils.run_lock import run_lock
-from utils.sweep_env import NODE_ID_VAR, NODE_IP_VAR, TOKEN_VAR, node_info, token_from_env
 
 
 def specs_of(results, **overrides):
@@ -87,15 +87,15 @@ def test_a_held_claim_is_running_elsewhere_and_an_own_record_without_it_is_not(t
         run["host"] = {"ENV": {TOKEN_VAR: spec_token(spec, configs[spec.key])}}
         (run_dir / "run.json").write_text(json.dumps(run))
     assert find_running(specs, configs) == {}
-    claim = claim_dir(configs[specs[1].key], specs[1].key)
+    claim = ResultsFolder(configs[specs[1].key]["local_results_path"]).claim_dir(specs[1].key)
     with held_by_another_process(claim):  # another sweep runs spec 1
-        assert lock_holder(claim) and list(find_running(specs, configs)) == [specs[1].key]
+        assert holder_error(claim) and list(find_running(specs, configs)) == [specs[1].key]
         job = {"key": specs[1].key, "argv": specs[1].argv(), "cwd": str(tmp_path), "log": str(tmp_path / "log"),
                "config": configs[specs[1].key], "token": "t"}
         result = run_job(job)
         assert result["outcome"] == CLAIMED_ELSEWHERE and str(claim) in result["detail"]
-    assert lock_holder(claim) is None
-    models = models_dir(configs[specs[0].key], spec_token(specs[0], configs[specs[0].key]))
+    assert holder_error(claim) is None
+    models = ResultsFolder(tmp_path).models_dir(spec_token(specs[0], configs[specs[0].key]))
     with held_by_another_process(models):  # a resume by hand of spec 0's run
         assert list(find_running(specs, configs)) == [specs[0].key]
 
@@ -107,7 +107,7 @@ def test_a_task_whose_spec_completed_meanwhile_runs_nothing(tmp_path):
     job = {"key": spec.key, "argv": spec.argv(), "cwd": str(tmp_path), "log": str(tmp_path / "log"),
            "config": config, "token": spec_token(spec, config)}
     assert run_job(job) == {"outcome": COMPLETED_ELSEWHERE, "detail": str(done)}
-    assert not (tmp_path / "log").exists() and not models_dir(config, job["token"]).exists()
+    assert not (tmp_path / "log").exists() and not ResultsFolder(tmp_path).models_dir(job["token"]).exists()
 
 
 def test_the_sweep_environment_of_a_run(monkeypatch):

@@ -5,7 +5,7 @@ import time
 
 import pytest
 
-from utils.preemption import Aborted, StopRequest
+from runs.preemption import Aborted, StopRequest
 
 
 def deliver(signum: int) -> None:

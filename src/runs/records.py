@@ -20,7 +20,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from utils.sweep_env import TOKEN_VAR
+from sweeps.env import TOKEN_VAR
 
 STALE_AFTER_S = 300.0
 DEAD = "DEAD"

@@ -6,9 +6,9 @@ import pytest
 import torch
 
 from components.episode_buffer import EpisodeBatch
-from controllers.option_controller import OptionMAC
 from components.scheme import build_scheme
-from utils.option_analytics import action_names, batch_option_stats, option_stats, write_action_names, write_trace
+from controllers.option_analytics import action_names, batch_option_stats, option_stats, write_action_names, write_trace
+from controllers.option_controller import OptionMAC
 
 # 1 episode of 5 filled steps (+1 padding), 2 agents, 3 options, 2 actions
 OPTIONS = torch.tensor([[[0, 1], [0, 1], [2, 1], [0, 0], [0, 0], [1, 2]]])

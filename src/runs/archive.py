@@ -20,8 +20,8 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
+from runs.records import config_defect, series_defect
 from utils.json_archive import read_entries, write_entries
-from utils.run_records import config_defect, series_defect
 
 FORMAT = "diomix run archive"
 VERSION = 1
@@ -54,7 +54,7 @@ def read_archive(path: Path) -> list[ArchivedRun]:
 
 def _parse_run(path: Path, index: int, entry: Any) -> ArchivedRun:
     """One ``runs`` entry, checked field by field: a config that names its run (name, env, env_args
-    and seed: ``utils.run_records.config_defect``) and whole metrics (integer steps, numeric values,
+    and seed: ``runs.records.config_defect``) and whole metrics (integer steps, numeric values,
     as many of each: ``series_defect``), so that an archived run is never any spec's and never a
     shorter curve."""
     where = f"run archive {path}: runs[{index}]"

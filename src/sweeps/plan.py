@@ -8,20 +8,20 @@ four (overrides sorted, values parsed as YAML so ``lr=0.001`` on the command lin
 A spec counts as completed when some ``<results>/sacred/*/*/*/run.json`` has status COMPLETED
 and the ``config.json`` beside it is the config the spec builds today (``utils.config.build_config``),
 EXECUTION_KEYS aside (``configs_agree``): it names a run (name, env, env_args, seed:
-``utils.run_records.config_defect``), every key it has agrees, and every key it lacks is one added
+``runs.records.config_defect``), every key it has agrees, and every key it lacks is one added
 to config/default.yaml after it was recorded, whose value in the spec is the one the code had
 before the key existed (``value_before_key``), so that a new key does not invalidate finished
 runs while a run the old code could not have made is never taken for done. ``resume`` is an
 execution key, so a resumed run's record counts as the run it continues. A COMPLETED record whose
 config.json is unreadable or names no run counts for no spec (``corrupt_records`` lists them). A
-run in a run archive (``utils/run_archive.py``) counts as completed on the same terms.
+run in a run archive (``runs/archive.py``) counts as completed on the same terms.
 
-A spec is running elsewhere while another sweep holds its claim (tools/sweep_task.py), a resume
+A spec is running elsewhere while another sweep holds its claim (sweeps/task.py), a resume
 by hand holds its run lock, or a matching RUNNING record of someone else (a run by hand) has a
 live heartbeat. The records of the spec's own token are judged by those locks alone: a
 sweep killed a second ago leaves RUNNING records with fresh heartbeats and no claim, and its
 rerun resumes them at once. A RUNNING record without a heartbeat for
-``utils.run_records.STALE_AFTER_S`` is DEAD (killed) and never holds its spec back.
+``runs.records.STALE_AFTER_S`` is DEAD (killed) and never holds its spec back.
 """
 from __future__ import annotations
 
@@ -37,10 +37,11 @@ from typing import Any, Iterable
 
 import yaml
 
-from tools.sweep_task import claim_dir, lock_holder, models_dir, run_token
-from utils.config import CONFIG_DIR, build_config, load_yaml
-from utils.run_archive import ArchivedRun
-from utils.run_records import RecordError, config_defect, read_config, record_status, record_token, utc_now
+from runs.archive import ArchivedRun
+from runs.layout import ResultsFolder
+from runs.lock import holder_error
+from runs.records import RecordError, config_defect, read_config, record_status, record_token, utc_now
+from utils.config import CONFIG_DIR, RESUME_OVERRIDABLE, build_config, load_yaml
 
 # Keys that choose where and how a run executes, not what it computes: they are passed to the
 # run but ignored by the run key and by the completed-run match (checkpoints and resumes leave
@@ -231,10 +232,10 @@ def _status_of(run_json: Path, now: datetime) -> str | None:
 def records_with_status(results: Path, status: str) -> list[tuple[Path, dict[str, Any], str]]:
     """(run dir, recorded config, its run's token or "") of every sacred run under ``results/sacred``
     whose ``record_status`` is ``status`` (COMPLETED, RUNNING for a live run, DEAD, ...) and whose
-    config.json names a run (``utils.run_records.read_config``; ``corrupt_records`` lists the others)."""
+    config.json names a run (``runs.records.read_config``; ``corrupt_records`` lists the others)."""
     records = []
     now = utc_now()
-    for run_json in sorted(Path(results).glob("sacred/*/*/*/run.json")):
+    for run_json in ResultsFolder(results).sacred_run_files():
         if _status_of(run_json, now) != status:
             continue
         try:
@@ -250,7 +251,7 @@ def corrupt_records(results: Path) -> dict[Path, str]:
     unreadable or names no run: done by their run.json, they count for no spec."""
     corrupt = {}
     now = utc_now()
-    for run_json in sorted(Path(results).glob("sacred/*/*/*/run.json")):
+    for run_json in ResultsFolder(results).sacred_run_files():
         if _status_of(run_json, now) != "COMPLETED":
             continue
         try:
@@ -261,8 +262,14 @@ def corrupt_records(results: Path) -> dict[Path, str]:
 
 
 def spec_token(spec: RunSpec, config: dict[str, Any]) -> str:
-    """The fixed token of ``spec``'s run (its ``config`` is the expected one)."""
-    return run_token(spec.alg, spec.env, spec.seed, config)
+    """The fixed token of ``spec``'s run (``config``: its expected one), ``<alg>_<env>_seed<S>_<12 hex>``,
+    with which a sweep launches it (sweeps/env.py) and finds its checkpoints again. The digest covers
+    the config less the keys a resume may change (utils.config.RESUME_OVERRIDABLE) and
+    ``local_results_path`` (the token lives in it), so a checkpoint found under the token is always one
+    its spec can resume."""
+    identity = {k: v for k, v in config.items() if k not in RESUME_OVERRIDABLE and k != "local_results_path"}
+    digest = hashlib.sha1(json.dumps(identity, sort_keys=True, default=str).encode()).hexdigest()[:12]
+    return f"{spec.alg}_{spec.env}_seed{spec.seed}_{digest}"
 
 
 def find_completed(specs: Iterable[RunSpec], configs: dict[str, dict[str, Any]], status: str = "COMPLETED") -> dict[str, Path]:
@@ -303,9 +310,11 @@ def find_running(specs: Iterable[RunSpec], configs: dict[str, dict[str, Any]]) -
     running = {key: str(path) for key, path in find_completed(specs, configs, status="RUNNING").items()}
     for spec in specs:
         config = configs[spec.key]
-        holder = lock_holder(claim_dir(config, spec.key)) or lock_holder(models_dir(config, spec_token(spec, config)))
+        results = ResultsFolder(config["local_results_path"])
+        token = spec_token(spec, config)
+        holder = holder_error(results.claim_dir(spec.key)) or holder_error(results.models_dir(token))
         if holder:
-            running[spec.key] = holder
+            running[spec.key] = str(holder)
     return running
 
 

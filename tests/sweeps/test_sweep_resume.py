@@ -16,9 +16,9 @@ import torch
 pytest.importorskip("ray")
 
 from main import main as train_main  # noqa: E402
+from runs.lock import RunLockedError, run_lock  # noqa: E402
 from sweep import main as sweep_main  # noqa: E402
 from test_lifecycle import TINY, after, metrics_of  # noqa: E402
-from utils.run_lock import RunLockedError, run_lock  # noqa: E402
 
 SWEEP = Path(__file__).resolve().parents[2] / "src" / "sweep.py"
 RUN = ["--config=qmix", "--env-config=mpe_spread"]

@@ -19,6 +19,7 @@ import signal
 import threading
 from types import FrameType
 
+import utils  # noqa: F401  before sacred: it filters the pkg_resources warning sacred gives (utils/__init__.py)
 from sacred.utils import SacredInterrupt
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)

@@ -15,8 +15,8 @@ import pytest
 
 ray = pytest.importorskip("ray")
 
+from sweeps.env import NODE_ID_VAR, TOKEN_VAR  # noqa: E402
 from test_sweep_resume import RUN, SETTINGS, SWEEP  # noqa: E402
-from utils.sweep_env import NODE_ID_VAR, TOKEN_VAR  # noqa: E402
 
 LOOPBACK = "127.0.0.1"
 

@@ -5,7 +5,7 @@ import signal
 import pytest
 
 from hardening_support import start_lock_holder
-from utils.run_lock import LOCK_FILE, RunLockedError, holder_error, run_lock
+from runs.lock import LOCK_FILE, RunLockedError, holder_error, run_lock
 
 
 def test_a_second_writer_is_refused_and_a_dead_holder_does_not_block(tmp_path):

@@ -3,7 +3,7 @@ import json
 
 import pytest
 
-from utils.run_archive import ArchiveError, ArchivedRun, read_archive, write_archive
+from runs.archive import ArchiveError, ArchivedRun, read_archive, write_archive
 
 IDENTITY = {"name": "qmix", "env": "smax", "env_args": {"map_name": "3m"}, "seed": 0}
 
@@ -97,7 +97,7 @@ def test_every_committed_run_archive_reads():
     the option traces' archives aside)."""
     from pathlib import Path
 
-    from utils.run_archive import FORMAT
+    from runs.archive import FORMAT
 
     files = sorted((Path(__file__).resolve().parents[2] / "docs" / "results").glob("*.json"))
     archives = [p for p in files if json.loads(p.read_text()).get("format") == FORMAT]

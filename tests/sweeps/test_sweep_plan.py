@@ -4,10 +4,10 @@ from datetime import timedelta
 
 import pytest
 
-from tools.sweep_plan import (Grid, RetryBook, RunSpec, SweepError, configs_agree, expected_config, find_archived,
-                              find_completed, load_grid_file, parse_override_items, parse_seeds)
-from utils.run_archive import ArchivedRun, write_archive
-from utils.run_records import utc_now
+from runs.archive import ArchivedRun, write_archive
+from runs.records import utc_now
+from sweeps.plan import (Grid, RetryBook, RunSpec, SweepError, configs_agree, expected_config, find_archived,
+                         find_completed, load_grid_file, parse_override_items, parse_seeds)
 
 
 def write_record(results, spec, status="COMPLETED", run_id=1, heartbeat_age_s=None, **changes):
@@ -249,7 +249,7 @@ def test_a_grid_larger_than_max_runs_is_refused_naming_the_count_before_planning
     import time
 
     import sweep
-    from tools.sweep_plan import MAX_SEEDS
+    from sweeps.plan import MAX_SEEDS
 
     started = time.monotonic()
     assert sweep.main(["--config=qmix", "--env-config=mpe_spread", "--seeds=0-1000000", "--dry-run"]) == 2
