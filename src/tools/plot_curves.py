@@ -4,10 +4,13 @@
         [--envs smax_2s3z,smax_5m_vs_6m] [--algs diomix,ldsa,qmix,vdn] [--group-by beta_lambda] \
         [--where option_value_loss=q] --out docs/figures/NAME
     python src/tools/plot_curves.py --results results --metric test_return_mean ... --out docs/figures/NAME
+    python src/tools/plot_curves.py --archive docs/results/GRID.json --metric test_return_mean ... --out docs/figures/NAME
 
 With ``--results`` it first collects the sacred records there (``collect.py``, with the
 ``--group-by`` and ``--where`` columns as ``--keys``) and plots from that runs.csv: results to
-curves in one command.
+curves in one command. With ``--archive`` it plots the runs of a run archive alone, as collect
+would tabulate them (the newest record per run and per seed), into a temporary runs.csv; the
+archive is only read.
 
 One panel per env (``smax_2s3z``: env + map, as the env configs are named), one line per alg (or
 per alg and value of the ``--group-by`` column, for the ablations): the median over seeds against
@@ -19,7 +22,9 @@ from __future__ import annotations
 
 import argparse
 import csv
+import runpy
 import sys
+import tempfile
 from pathlib import Path
 
 import matplotlib
@@ -29,11 +34,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 
-# Run as a script, this file's folder heads sys.path; the project's modules live one level up.
-SRC_DIR = Path(__file__).resolve().parents[1]
-if str(SRC_DIR) not in sys.path:
-    sys.path.insert(0, str(SRC_DIR))
+runpy.run_path(str(Path(__file__).resolve().parents[1] / "bootstrap.py"))  # src/ importable: src/bootstrap.py
 
+from runs.archive import ArchiveError  # noqa: E402
+from tools.collect import (TIDY_COLUMNS, archived_records, latest_per_seed, newest_per_token, tidy_rows,  # noqa: E402
+                           variant_keys, write_csv)
 from tools.collect import main as collect_main  # noqa: E402
 
 Curves = dict[str, dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]]
@@ -160,6 +165,14 @@ def _order(name: str, lines: list[str]) -> tuple[int, str]:
     return (lines.index(alg) if alg in lines else len(lines), name)
 
 
+def archive_csv(archive: Path, keys: list[str], folder: Path) -> Path:
+    """The runs.csv collect would write for the runs of ``archive`` alone, with the variant keys
+    and ``keys`` as columns, written into ``folder``; the archive is not rewritten."""
+    records = newest_per_token(archived_records(archive))
+    columns = variant_keys(records, keys)
+    return write_csv(folder / "runs.csv", tidy_rows(latest_per_seed(records, columns), columns), TIDY_COLUMNS + columns)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Draw the figure the flags describe; 0 on success, 1 for a malformed runs.csv, 2 for a
     missing file, column or env."""
@@ -167,6 +180,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--csv", type=Path, default=Path("results/collected/runs.csv"))
     parser.add_argument("--results", type=Path, default=None,
                         help="collect this local_results_path first (into RESULTS/collected) and plot its runs.csv")
+    parser.add_argument("--archive", type=Path, default=None, help="plot the runs of this run archive (read only)")
     parser.add_argument("--metric", default="test_return_mean")
     parser.add_argument("--envs", default="", help="comma-separated panels, e.g. smax_2s3z,smax_5m_vs_6m (default: all)")
     parser.add_argument("--algs", default="", help="comma-separated algs to draw, in legend order (default: all)")
@@ -175,6 +189,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--title", default="")
     parser.add_argument("--out", type=Path, required=True, help="output path without extension")
     args = parser.parse_args(argv)
+    if args.results is not None and args.archive is not None:
+        parser.error("--results and --archive are two sources: give one")
     where = dict(item.split("=", 1) for item in args.where)
     algs = [a for a in args.algs.split(",") if a]
     if args.results is not None:
@@ -183,12 +199,14 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         args.csv = args.results / "collected" / "runs.csv"
     try:
+        if args.archive is not None:
+            args.csv = archive_csv(args.archive, [k for k in [args.group_by, *where] if k], Path(tempfile.mkdtemp()))
         curves = keep_algs(read_curves(args.csv, args.metric, args.group_by, where), algs)
         paths = plot(curves, args.metric, args.out, [e for e in args.envs.split(",") if e], algs, args.title)
     except MalformedCsv as err:
         print(f"plot_curves: {err}", file=sys.stderr)
         return 1
-    except (OSError, ValueError) as err:
+    except (OSError, ValueError, ArchiveError) as err:
         print(f"plot_curves: {err}", file=sys.stderr)
         return 2
     print("\n".join(str(p) for p in paths))

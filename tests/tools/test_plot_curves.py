@@ -124,3 +124,26 @@ def test_nan_values_draw(tmp_path):
     path = tmp_path / "runs.csv"
     path.write_text(HEADER + ROW.format(t=100, v=1.0) + ROW.format(t=200, v="nan"))
     assert main(["--csv", str(path), "--metric", "test_return_mean", "--out", str(tmp_path / "fig")]) == 0
+
+
+def test_an_archive_alone_draws_its_newest_runs_and_is_left_as_it_is(tmp_path):
+    from runs.archive import ArchivedRun, write_archive
+    from tools.plot_curves import archive_csv
+
+    def a_run(seed, beta, values, start):
+        config = {"name": "diomix", "env": "smax", "env_args": {"map_name": "2s3z"}, "seed": seed, "beta_lambda": beta}
+        metrics = {"test_return_mean": {"steps": [0, 100, 200], "values": values}}
+        return ArchivedRun(f"diomix_smax_2s3z_seed{seed}_{beta}_{start}", config, metrics, f"2026-12-22T1{start}:00:00")
+
+    # seed 0 of beta 0.01 was re-run: only its newer record (values 5) may be drawn, as collect tabulates it
+    runs = [a_run(0, 0.01, [1.0, 1.0, 1.0], 1), a_run(0, 0.01, [5.0, 5.0, 5.0], 2), a_run(0, 0.0, [2.0, 2.0, 2.0], 3)]
+    archive = write_archive(tmp_path / "grid.json", runs)
+    before = archive.read_bytes()
+    lines = read_curves(archive_csv(archive, ["beta_lambda"], tmp_path), "test_return_mean", "beta_lambda")["smax_2s3z"]
+    assert {label: list(runs) for label, runs in lines.items()} == {
+        "diomix beta_lambda=0.01": ["diomix_smax_2s3z_seed0_0.01_2"], "diomix beta_lambda=0.0": ["diomix_smax_2s3z_seed0_0.0_3"]}
+    assert list(lines["diomix beta_lambda=0.01"]["diomix_smax_2s3z_seed0_0.01_2"][1]) == [5.0, 5.0, 5.0]
+    assert main(["--archive", str(archive), "--group-by", "beta_lambda", "--out", str(tmp_path / "fig")]) == 0
+    assert (tmp_path / "fig.png").stat().st_size > 0 and archive.read_bytes() == before
+    with pytest.raises(SystemExit):
+        main(["--archive", str(archive), "--results", str(tmp_path), "--out", str(tmp_path / "fig2")])
