@@ -188,6 +188,14 @@ def variant_keys(records: list[Record], extra: list[str] = ()) -> list[str]:
     return sorted(keys)
 
 
+def counted(records: list[Record], extra_keys: list[str]) -> tuple[list[Record], list[str]]:
+    """The records a collection counts, one per run token and then per (alg, env, map, variant,
+    seed), and its variant keys (``variant_keys`` with ``extra_keys``)."""
+    records = newest_per_token(records)
+    keys = variant_keys(records, extra_keys)
+    return latest_per_seed(records, keys), keys
+
+
 def _cell(value: Any) -> str:
     """A variant value as CSV text: strings as they are, "" for a key the run lacks, else JSON."""
     if value is None:
@@ -319,9 +327,7 @@ def main(argv: list[str] | None = None) -> int:
               + (f" with {', '.join(args.where)}" if where else "")
               + (f" or in {args.archive}" if args.archive else ""), file=sys.stderr)
         return 1
-    records = newest_per_token(archived + records)
-    keys = variant_keys(records, [k for k in args.keys.split(",") if k])
-    records = latest_per_seed(records, keys)
+    records, keys = counted(archived + records, [k for k in args.keys.split(",") if k])
     if args.archive:
         write_archive(args.archive, [r.archived() for r in records])
         print(f"archive {args.archive} now holds {len(records)} runs (held {len(archived)})")

@@ -37,8 +37,7 @@ from matplotlib.lines import Line2D  # noqa: E402
 runpy.run_path(str(Path(__file__).resolve().parents[1] / "bootstrap.py"))  # src/ importable: src/bootstrap.py
 
 from runs.archive import ArchiveError  # noqa: E402
-from tools.collect import (TIDY_COLUMNS, archived_records, latest_per_seed, newest_per_token, tidy_rows,  # noqa: E402
-                           variant_keys, write_csv)
+from tools.collect import TIDY_COLUMNS, archived_records, counted, tidy_rows, write_csv  # noqa: E402
 from tools.collect import main as collect_main  # noqa: E402
 
 Curves = dict[str, dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]]
@@ -168,9 +167,8 @@ def _order(name: str, lines: list[str]) -> tuple[int, str]:
 def archive_csv(archive: Path, keys: list[str], folder: Path) -> Path:
     """The runs.csv collect would write for the runs of ``archive`` alone, with the variant keys
     and ``keys`` as columns, written into ``folder``; the archive is not rewritten."""
-    records = newest_per_token(archived_records(archive))
-    columns = variant_keys(records, keys)
-    return write_csv(folder / "runs.csv", tidy_rows(latest_per_seed(records, columns), columns), TIDY_COLUMNS + columns)
+    records, columns = counted(archived_records(archive), keys)
+    return write_csv(folder / "runs.csv", tidy_rows(records, columns), TIDY_COLUMNS + columns)
 
 
 def main(argv: list[str] | None = None) -> int:

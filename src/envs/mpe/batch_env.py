@@ -178,7 +178,7 @@ class MPEBatchEnv(MultiAgentEnv):
         stat_agents = self._stat_agents
         # The team reward sums only _reward_names; a statistic may need another agent's own
         # reward (Tag's contacts: a predator's, under every team_reward), kept here per env.
-        agent_rewards = np.zeros((self.batch_size, len(stat_agents)))
+        agent_rewards = np.zeros((self.batch_size, len(stat_agents))) if stat_agents else None
         all_running = self._running == self.batch_size
         for b in range(self.batch_size) if all_running else np.flatnonzero(~self._ended).tolist():
             obs, rew, term, trunc, _ = self.envs[b].step(dict(zip(names, rows[b])))
